@@ -1,0 +1,12 @@
+"""Bridge models reduced to modes.
+
+Every bridge is a value with the same small interface (see :class:`~vbident.bridge.modal.Bridge`):
+natural frequencies, modal damping ratios, and the mass-normalised vertical mode shapes, their
+x-derivatives and bottom strain shapes evaluated at any point of the deck (Eq. 5-8, 12-17).
+"""
+
+from vbident.bridge.beam import BeamBridge
+from vbident.bridge.modal import Bridge, ModalBridge
+from vbident.bridge.files import read_modal_npz, write_modal_npz
+
+__all__ = ["Bridge", "BeamBridge", "ModalBridge", "read_modal_npz", "write_modal_npz"]

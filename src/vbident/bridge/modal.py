@@ -1,0 +1,319 @@
+"""Modal bridges: the value type every bridge model reduces to (paper Section 2.2, Eq. 5-8).
+
+A bridge enters the coupled vehicle-bridge equations only through
+
+* its natural circular frequencies ``omega`` (rad/s) and modal damping ratios ``zeta``
+  (Eq. 8: ``xi'' + 2 omega zeta xi' + omega^2 xi = Phi^T F``), and
+* the mass-normalised vertical mode shapes ``Phi`` (``Phi^T M Phi = I``) evaluated at the
+  moving contact points, together with their x-derivative (the convective term
+  ``d[N_b]/dx * V`` of Eq. 18), and the bottom longitudinal strain shapes at strain stations.
+
+:class:`ModalBridge` holds the shapes on the nodes of a deck and interpolates them at a contact
+point with element shape functions (Eq. 12-17):
+
+* a **line deck** (all node ``y`` equal; a beam) interpolates along ``x`` with a cubic spline
+  per mode, so that the shape and its x-derivative are continuous;
+* a **plate deck** (``quads`` given) uses the bilinear shape functions of each 4-node element
+  (isoparametric; the x-derivative through the inverse Jacobian), exactly as a finite-element
+  load vector would be assembled with Eq. 13-14.
+
+Scope: vertical shapes only (no lateral or torsional coupling of the contact force other than
+through the vertical shape across the deck); points outside ``x_start <= x <= x_end`` are off
+the bridge (on the approach road) and see a zero shape. A point inside that range but not on
+any deck element raises ``ValueError``.
+
+Units: SI; frequencies in Hz at the interface (``frequencies_hz``), rad/s inside (``omega``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
+
+
+@runtime_checkable
+class Bridge(Protocol):
+    """What the coupled solver needs from a bridge. :class:`ModalBridge` and
+    :class:`~vbident.bridge.beam.BeamBridge` implement it."""
+
+    @property
+    def frequencies_hz(self) -> np.ndarray: ...
+
+    @property
+    def damping_ratios(self) -> np.ndarray: ...
+
+    @property
+    def n_modes(self) -> int: ...
+
+    @property
+    def x_start(self) -> float: ...
+
+    @property
+    def x_end(self) -> float: ...
+
+    @property
+    def is_line(self) -> bool: ...
+
+    @property
+    def y_range(self) -> tuple[float, float] | None: ...
+
+    @property
+    def has_strain(self) -> bool: ...
+
+    def shapes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+
+    def slopes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+
+    def strains_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+
+
+def omega_of(bridge: Bridge) -> np.ndarray:
+    """Natural circular frequencies (rad/s) of a bridge."""
+    return 2.0 * np.pi * np.asarray(bridge.frequencies_hz, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class ModalBridge:
+    """A bridge given by its modes on deck nodes (the ``.npz`` modal file of DESIGN.md).
+
+    Attributes
+    ----------
+    frequencies_hz : (m,) natural frequencies, ascending (Hz).
+    damping_ratios : (m,) modal damping ratios (fraction of critical).
+    x, y : (n,) deck-surface node coordinates (m).
+    shapes : (n, m) vertical displacement of each mass-normalised mode at the nodes.
+    strain_shapes : (n, m) or None; bottom longitudinal strain of each mode at the nodes.
+    quads : (k, 4) or None; deck elements as node indices, counter-clockwise. Required unless
+        the deck is a line (all ``y`` equal).
+    bottom_fibre : float or None; for a line deck without ``strain_shapes``, the distance from
+        the neutral axis to the bottom fibre, so that strain = bottom_fibre * curvature.
+    """
+
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    shapes: np.ndarray
+    strain_shapes: np.ndarray | None = None
+    quads: np.ndarray | None = None
+    bottom_fibre: float | None = None
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        f = np.ascontiguousarray(self.frequencies_hz, dtype=float)
+        z = np.ascontiguousarray(self.damping_ratios, dtype=float)
+        x = np.ascontiguousarray(self.x, dtype=float)
+        y = np.ascontiguousarray(self.y, dtype=float)
+        s = np.ascontiguousarray(self.shapes, dtype=float)
+        if f.ndim != 1 or f.size == 0:
+            raise ValueError(f"frequencies_hz must be a non-empty 1-D array, got shape {f.shape}")
+        m = f.size
+        if not np.all(np.isfinite(f)) or np.any(f <= 0):
+            raise ValueError("frequencies_hz must be finite and > 0")
+        if np.any(np.diff(f) < 0):
+            raise ValueError("frequencies_hz must be ascending")
+        if z.shape != (m,) or np.any(z < 0) or not np.all(np.isfinite(z)):
+            raise ValueError(f"damping_ratios must have shape ({m},) with values >= 0, got {z.shape}")
+        if x.ndim != 1 or y.shape != x.shape or x.size < 2:
+            raise ValueError(f"x and y must be 1-D of equal length >= 2, got {x.shape} and {y.shape}")
+        n = x.size
+        if s.shape != (n, m):
+            raise ValueError(f"shapes must have shape (nodes, modes) = ({n}, {m}), got {s.shape}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("shapes contain NaN or infinite values")
+        ss = None
+        if self.strain_shapes is not None:
+            ss = np.ascontiguousarray(self.strain_shapes, dtype=float)
+            if ss.shape != (n, m):
+                raise ValueError(f"strain_shapes must have shape ({n}, {m}), got {ss.shape}")
+        q = None
+        line = bool(np.ptp(y) == 0.0)
+        if self.quads is not None:
+            q = np.ascontiguousarray(self.quads, dtype=np.int64)
+            if q.ndim != 2 or q.shape[1] != 4 or q.shape[0] == 0:
+                raise ValueError(f"quads must have shape (k, 4), got {q.shape}")
+            if q.min() < 0 or q.max() >= n:
+                raise ValueError(f"quads reference node indices outside 0..{n - 1}")
+        elif not line:
+            raise ValueError("the deck nodes are not on one line (y varies): 'quads' is required")
+        if line:
+            order = np.argsort(x, kind="stable")
+            if np.any(np.diff(x[order]) <= 0):
+                raise ValueError("a line deck needs distinct node x coordinates")
+        for name, value in (("frequencies_hz", f), ("damping_ratios", z), ("x", x), ("y", y),
+                            ("shapes", s), ("strain_shapes", ss), ("quads", q)):
+            object.__setattr__(self, name, value)
+
+    # ----------------------------------------------------------------- basic properties
+    @property
+    def n_modes(self) -> int:
+        return int(self.frequencies_hz.size)
+
+    @property
+    def omega(self) -> np.ndarray:
+        return omega_of(self)
+
+    @property
+    def is_line(self) -> bool:
+        return bool(np.ptp(self.y) == 0.0)
+
+    @property
+    def x_start(self) -> float:
+        return float(self.x.min())
+
+    @property
+    def x_end(self) -> float:
+        return float(self.x.max())
+
+    @property
+    def y_range(self) -> tuple[float, float] | None:
+        return None if self.is_line else (float(self.y.min()), float(self.y.max()))
+
+    @property
+    def has_strain(self) -> bool:
+        return self.strain_shapes is not None or (self.is_line and self.bottom_fibre is not None)
+
+    # ----------------------------------------------------------------- derived bridges
+    def truncated(self, n_modes: int) -> "ModalBridge":
+        """The first ``n_modes`` modes (a copy)."""
+        if not 1 <= n_modes <= self.n_modes:
+            raise ValueError(f"modes = {n_modes}: the bridge has {self.n_modes} modes (1..{self.n_modes})")
+        k = slice(0, n_modes)
+        return ModalBridge(self.frequencies_hz[k], self.damping_ratios[k], self.x, self.y,
+                           self.shapes[:, k],
+                           None if self.strain_shapes is None else self.strain_shapes[:, k],
+                           self.quads, self.bottom_fibre)
+
+    def with_damping(self, damping_ratios) -> "ModalBridge":
+        """A copy with other modal damping ratios (a scalar applies to all modes)."""
+        z = np.broadcast_to(np.asarray(damping_ratios, dtype=float), (self.n_modes,)).copy()
+        return ModalBridge(self.frequencies_hz, z, self.x, self.y, self.shapes,
+                           self.strain_shapes, self.quads, self.bottom_fibre)
+
+    # ----------------------------------------------------------------- interpolation
+    def _line_splines(self):
+        if "line" not in self._cache:
+            order = np.argsort(self.x, kind="stable")
+            xs = self.x[order]
+            sp = CubicSpline(xs, self.shapes[order], axis=0)
+            ssp = None
+            if self.strain_shapes is not None:
+                ssp = CubicSpline(xs, self.strain_shapes[order], axis=0)
+            self._cache["line"] = (sp, sp.derivative(1), sp.derivative(2), ssp)
+        return self._cache["line"]
+
+    def _locate(self, x: np.ndarray, y: np.ndarray):
+        """Element, node indices, bilinear weights and their x-derivatives for points on a plate
+        deck. Returns (nodes (P,4), w (P,4), dwdx (P,4)); rows of points off the deck
+        (x outside the deck's x range) are zero."""
+        q = self.quads
+        xe, ye = self.x[q], self.y[q]                  # (k, 4)
+        if "tree" not in self._cache:
+            self._cache["tree"] = cKDTree(np.column_stack([xe.mean(1), ye.mean(1)]))
+        tree = self._cache["tree"]
+        P = x.size
+        nodes = np.zeros((P, 4), dtype=np.int64)
+        w = np.zeros((P, 4))
+        dwdx = np.zeros((P, 4))
+        on = (x >= self.x_start) & (x <= self.x_end)
+        idx_on = np.flatnonzero(on)
+        if idx_on.size == 0:
+            return nodes, w, dwdx
+        xp, yp = x[idx_on], y[idx_on]
+        k = min(8, q.shape[0])
+        _, cand = tree.query(np.column_stack([xp, yp]), k=k)
+        cand = cand.reshape(idx_on.size, k)
+        sa = np.array([-1.0, 1.0, 1.0, -1.0])
+        ta = np.array([-1.0, -1.0, 1.0, 1.0])
+        found = np.zeros(idx_on.size, dtype=bool)
+        for c in range(k):
+            todo = np.flatnonzero(~found)
+            if todo.size == 0:
+                break
+            el = cand[todo, c]
+            X, Y = xe[el], ye[el]                     # (p, 4)
+            s = np.zeros(todo.size)
+            t = np.zeros(todo.size)
+            for _ in range(12):                       # Newton inverse of the bilinear map
+                N = 0.25 * (1 + s[:, None] * sa) * (1 + t[:, None] * ta)
+                Ns = 0.25 * sa * (1 + t[:, None] * ta)
+                Nt = 0.25 * ta * (1 + s[:, None] * sa)
+                rx = (N * X).sum(1) - xp[todo]
+                ry = (N * Y).sum(1) - yp[todo]
+                a, b = (Ns * X).sum(1), (Nt * X).sum(1)
+                cc, d = (Ns * Y).sum(1), (Nt * Y).sum(1)
+                det = a * d - b * cc
+                ds = (d * rx - b * ry) / det
+                dt = (-cc * rx + a * ry) / det
+                s -= ds
+                t -= dt
+                if max(np.abs(ds).max(), np.abs(dt).max()) < 1e-13:
+                    break
+            inside = (np.abs(s) <= 1 + 1e-9) & (np.abs(t) <= 1 + 1e-9)
+            hit = todo[inside]
+            if hit.size == 0:
+                continue
+            s, t, el = s[inside], t[inside], el[inside]
+            X, Y = xe[el], ye[el]
+            N = 0.25 * (1 + s[:, None] * sa) * (1 + t[:, None] * ta)
+            Ns = 0.25 * sa * (1 + t[:, None] * ta)
+            Nt = 0.25 * ta * (1 + s[:, None] * sa)
+            # Jacobian J = [[x_s, y_s], [x_t, y_t]];  [N_x, N_y] = J^-1 [N_s, N_t]
+            xs_, ys_ = (Ns * X).sum(1), (Ns * Y).sum(1)
+            xt_, yt_ = (Nt * X).sum(1), (Nt * Y).sum(1)
+            det = xs_ * yt_ - ys_ * xt_
+            Nx = (yt_[:, None] * Ns - ys_[:, None] * Nt) / det[:, None]
+            rows = idx_on[hit]
+            nodes[rows] = q[el]
+            w[rows] = N
+            dwdx[rows] = Nx
+            found[hit] = True
+        if not found.all():
+            bad = idx_on[~found][0]
+            raise ValueError(f"point (x={x[bad]:.4g}, y={y[bad]:.4g}) is not on any deck element")
+        return nodes, w, dwdx
+
+    def _evaluate(self, x, y, what: str) -> np.ndarray:
+        x = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
+        y = np.broadcast_to(np.asarray(y, dtype=float), x.shape).ravel()
+        out = np.zeros((x.size, self.n_modes))
+        on = (x >= self.x_start) & (x <= self.x_end)
+        if self.is_line:
+            sp, dsp, d2sp, ssp = self._line_splines()
+            if what == "shape":
+                out[on] = sp(x[on])
+            elif what == "slope":
+                out[on] = dsp(x[on])
+            elif ssp is not None:
+                out[on] = ssp(x[on])
+            elif self.bottom_fibre is not None:
+                out[on] = self.bottom_fibre * d2sp(x[on])
+            else:
+                raise ValueError("this bridge has no strain shapes (give strain_shapes or bottom_fibre)")
+            return out
+        nodes, w, dwdx = self._locate(x, y)
+        if what == "shape":
+            src, wt = self.shapes, w
+        elif what == "slope":
+            src, wt = self.shapes, dwdx
+        else:
+            if self.strain_shapes is None:
+                raise ValueError("this bridge has no strain shapes")
+            src, wt = self.strain_shapes, w
+        return np.einsum("pa,pam->pm", wt, src[nodes])
+
+    def shapes_at(self, x, y) -> np.ndarray:
+        """Mode shapes ``Phi_i(x, y)`` at points, shape (points, modes); zero off the bridge."""
+        return self._evaluate(x, y, "shape")
+
+    def slopes_at(self, x, y) -> np.ndarray:
+        """x-derivatives ``dPhi_i/dx`` at points, shape (points, modes); zero off the bridge."""
+        return self._evaluate(x, y, "slope")
+
+    def strains_at(self, x, y) -> np.ndarray:
+        """Bottom longitudinal strain of each mode at points (tension positive), (points, modes)."""
+        return self._evaluate(x, y, "strain")

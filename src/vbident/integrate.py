@@ -1,0 +1,404 @@
+"""Time integration of the coupled vehicle-bridge equations, batched over parameter sets.
+
+The coupled system (paper Eq. 18-25) in modal coordinates ``xi`` (m modes, unit modal mass)
+and vehicle DOFs ``u`` (all vehicles stacked):
+
+    xi'' + 2 zeta omega xi' + omega^2 xi = - sum_j N_j^T F_j                    (Eq. 8, 21, 23)
+    M_v u'' + C_v u' + K_v u             =   g + sum_j a_j^T F_j                (Eq. 3, 22)
+    F_j = -k_j Delta_j - c_j Delta_j',  F_j := 0 if that is negative (lift-off)  (Eq. 18)
+    Delta_j  = a_j u - N_j xi - r_j
+    Delta_j' = a_j u' - N_j xi' - V_j N'_j xi - r'_j V_j                         (Eq. 16)
+
+``N_j = Phi(x_j(t), y_j)`` (1 x m) is the bridge shape at wheel j (zero off the bridge),
+``N'_j`` its x-derivative (the convective term of Eq. 18), ``r_j`` the road elevation under the
+wheel and ``r'_j V_j`` its rate. Gathering the terms of F_j gives exactly the paper's time-varying
+coupling matrices C_b-b, C_b-v, C_v-b, K_b-vb, K_b-cb, K_b-v, K_v-b, K_v-cb and the road forces
+F_b-r, F_b-cr, F_v-r, F_v-cr of Eq. 24-25; the kernels never form them because the coupling is
+low rank (one row and column per wheel).
+
+Two integrators, both compiled with numba and parallel over the batch:
+
+* ``newmark`` (default): Newmark average acceleration (beta = 1/4, gamma = 1/2) on the fully
+  coupled system, unconditionally stable for any mode set, second order. Each step is solved
+  exactly by condensing onto the contact forces: the modal and vehicle accelerations are affine
+  in the unknown forces F (n_c of them), so the implicit step reduces to an n_c x n_c system
+  ``H F = F0``. Lift-off is an active set on that small system: wheels whose force comes out
+  tensile are released (F = 0) and the system re-solved, and released wheels whose spring would
+  push again are put back, until consistent.
+* ``rk4``: classical fourth-order Runge-Kutta, as in the paper, with forces clamped at zero in
+  the right-hand side. Explicit, so its internal step must resolve the highest frequency of the
+  coupled system; :func:`vbident.interaction.rk4_stable_step` chooses it.
+
+Both write outputs every ``out_every`` internal steps, so the output sample interval is the
+scenario's ``dt`` whatever the internal step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+BETA = 0.25
+GAMMA = 0.5
+
+
+@njit(cache=True, inline="always")
+def _solve_small(H, rhs, active, F, work, piv_rhs):
+    """Solve H[a, a] F[a] = rhs[a] on the active set a by Gaussian elimination with partial
+    pivoting (n_c is a handful); F is zero outside the active set."""
+    n = H.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    na = 0
+    for j in range(n):
+        F[j] = 0.0
+        if active[j]:
+            idx[na] = j
+            na += 1
+    if na == 0:
+        return
+    for r in range(na):
+        piv_rhs[r] = rhs[idx[r]]
+        for c in range(na):
+            work[r, c] = H[idx[r], idx[c]]
+    for col in range(na):
+        p = col
+        best = abs(work[col, col])
+        for r in range(col + 1, na):
+            if abs(work[r, col]) > best:
+                best = abs(work[r, col])
+                p = r
+        if p != col:
+            for c in range(na):
+                tmp = work[col, c]
+                work[col, c] = work[p, c]
+                work[p, c] = tmp
+            tmp = piv_rhs[col]
+            piv_rhs[col] = piv_rhs[p]
+            piv_rhs[p] = tmp
+        for r in range(col + 1, na):
+            f = work[r, col] / work[col, col]
+            for c in range(col, na):
+                work[r, c] -= f * work[col, c]
+            piv_rhs[r] -= f * piv_rhs[col]
+    for r in range(na - 1, -1, -1):
+        acc = piv_rhs[r]
+        for c in range(r + 1, na):
+            acc -= work[r, c] * piv_rhs[c]
+        piv_rhs[r] = acc / work[r, r]
+    for r in range(na):
+        F[idx[r]] = piv_rhs[r]
+
+
+@njit(cache=True, parallel=True)
+def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
+                   Sinv, C, K, g, A, kt, ct, Z,
+                   xi0, xid0, xidd0, u0, v0, a0, F0init,
+                   Ps, is_acc, dt, out_every, n_int,
+                   resp, forces, ustore, astore, record_states):
+    """Newmark average acceleration, condensed on the contact forces (see module docstring).
+
+    Shapes: omega, zeta (m,); Nc, dNc (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc);
+    gidx (B,); Sinv, C, K (B, nv, nv) with Sinv = (M + gamma dt C + beta dt^2 K)^-1; g (B, nv);
+    A (B, nc, nv); kt, ct (B, nc); Z = A Sinv A^T (B, nc, nc); initial state xi0, xid0, xidd0
+    (B, m), u0, v0, a0 (B, nv), F0init (B, nc); Ps (S, m) sensor shapes, is_acc (S,) bool.
+    Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
+    """
+    B = gidx.shape[0]
+    m = omega.shape[0]
+    nc = kt.shape[1]
+    nv = g.shape[1]
+    S = Ps.shape[0]
+    bdt2 = BETA * dt * dt
+    gdt = GAMMA * dt
+    s_inv = np.empty(m)
+    for i in range(m):
+        s_inv[i] = 1.0 / (1.0 + 2.0 * zeta[i] * omega[i] * gdt + omega[i] * omega[i] * bdt2)
+    for b in prange(B):
+        gi = gidx[b]
+        xi = xi0[b].copy()
+        xd = xid0[b].copy()
+        xa = xidd0[b].copy()
+        u = u0[b].copy()
+        v = v0[b].copy()
+        a = a0[b].copy()
+        xp = np.empty(m)
+        vp = np.empty(m)
+        xa0 = np.empty(m)
+        xs = np.empty(m)
+        vs = np.empty(m)
+        up = np.empty(nv)
+        vvp = np.empty(nv)
+        rhs_v = np.empty(nv)
+        av0 = np.empty(nv)
+        us = np.empty(nv)
+        vsv = np.empty(nv)
+        f0 = np.empty(nc)
+        F = np.zeros(nc)
+        H = np.empty((nc, nc))
+        work = np.empty((nc, nc))
+        piv = np.empty(nc)
+        active = np.ones(nc, dtype=np.bool_)
+        af = np.empty(nv)
+        # ---- record t = 0
+        for s in range(S):
+            acc = 0.0
+            if is_acc[s]:
+                for i in range(m):
+                    acc += Ps[s, i] * xa[i]
+            else:
+                for i in range(m):
+                    acc += Ps[s, i] * xi[i]
+            resp[b, s, 0] = acc
+        for j in range(nc):
+            forces[b, j, 0] = F0init[b, j]
+        if record_states:
+            for r in range(nv):
+                ustore[b, r, 0] = u[r]
+                astore[b, r, 0] = a[r]
+        for n in range(n_int):
+            k = n + 1
+            # ---- bridge predictors and the force-free solution
+            for i in range(m):
+                xp[i] = xi[i] + dt * xd[i] + (0.5 - BETA) * dt * dt * xa[i]
+                vp[i] = xd[i] + (1.0 - GAMMA) * dt * xa[i]
+                xa0[i] = -(2.0 * zeta[i] * omega[i] * vp[i] + omega[i] * omega[i] * xp[i]) * s_inv[i]
+                xs[i] = xp[i] + bdt2 * xa0[i]
+                vs[i] = vp[i] + gdt * xa0[i]
+            # ---- vehicle predictors and the force-free solution
+            for r in range(nv):
+                up[r] = u[r] + dt * v[r] + (0.5 - BETA) * dt * dt * a[r]
+                vvp[r] = v[r] + (1.0 - GAMMA) * dt * a[r]
+            for r in range(nv):
+                acc = g[b, r]
+                for c in range(nv):
+                    acc -= C[b, r, c] * vvp[c] + K[b, r, c] * up[c]
+                rhs_v[r] = acc
+            for r in range(nv):
+                acc = 0.0
+                for c in range(nv):
+                    acc += Sinv[b, r, c] * rhs_v[c]
+                av0[r] = acc
+                us[r] = up[r] + bdt2 * acc
+                vsv[r] = vvp[r] + gdt * acc
+            # ---- contact forces: H F = F0
+            for j in range(nc):
+                au = 0.0
+                av = 0.0
+                for r in range(nv):
+                    au += A[b, j, r] * us[r]
+                    av += A[b, j, r] * vsv[r]
+                nx = 0.0
+                nv_ = 0.0
+                dnx = 0.0
+                for i in range(m):
+                    nx += Nc[gi, k, j, i] * xs[i]
+                    nv_ += Nc[gi, k, j, i] * vs[i]
+                    dnx += dNc[gi, k, j, i] * xs[i]
+                d0 = au - nx - rc[gi, k, j]
+                dd0 = av - nv_ - Vc[gi, k, j] * dnx - rdc[gi, k, j]
+                f0[j] = -kt[b, j] * d0 - ct[b, j] * dd0
+            for j in range(nc):
+                for l in range(nc):
+                    w = 0.0
+                    y = 0.0
+                    for i in range(m):
+                        w += Nc[gi, k, j, i] * Nc[gi, k, l, i] * s_inv[i]
+                        y += dNc[gi, k, j, i] * Nc[gi, k, l, i] * s_inv[i]
+                    e = Z[b, j, l] + w
+                    H[j, l] = kt[b, j] * bdt2 * e + ct[b, j] * (gdt * e + Vc[gi, k, j] * bdt2 * y)
+                H[j, j] += 1.0
+            for j in range(nc):
+                active[j] = True
+            for _it in range(2 * nc + 2):
+                _solve_small(H, f0, active, F, work, piv)
+                changed = False
+                for j in range(nc):
+                    if active[j] and F[j] < 0.0:
+                        active[j] = False
+                        changed = True
+                if changed:
+                    continue
+                for j in range(nc):
+                    if not active[j]:
+                        fj = f0[j]
+                        for l in range(nc):
+                            if l != j:
+                                fj -= H[j, l] * F[l]
+                        if fj > 0.0:
+                            active[j] = True
+                            changed = True
+                if not changed:
+                    break
+            for j in range(nc):
+                if F[j] < 0.0:
+                    F[j] = 0.0
+            # ---- update the bridge: xi'' = xi''_0 - D N^T F
+            for i in range(m):
+                p = 0.0
+                for j in range(nc):
+                    p -= Nc[gi, k, j, i] * F[j]
+                xa[i] = xa0[i] + p * s_inv[i]
+                xi[i] = xp[i] + bdt2 * xa[i]
+                xd[i] = vp[i] + gdt * xa[i]
+            # ---- update the vehicles: u'' = u''_0 + Sinv A^T F
+            for r in range(nv):
+                acc = 0.0
+                for j in range(nc):
+                    acc += A[b, j, r] * F[j]
+                af[r] = acc
+            for r in range(nv):
+                acc = av0[r]
+                for c in range(nv):
+                    acc += Sinv[b, r, c] * af[c]
+                a[r] = acc
+                u[r] = up[r] + bdt2 * acc
+                v[r] = vvp[r] + gdt * acc
+            if k % out_every == 0:
+                o = k // out_every
+                for s in range(S):
+                    acc = 0.0
+                    if is_acc[s]:
+                        for i in range(m):
+                            acc += Ps[s, i] * xa[i]
+                    else:
+                        for i in range(m):
+                            acc += Ps[s, i] * xi[i]
+                    resp[b, s, o] = acc
+                for j in range(nc):
+                    forces[b, j, o] = F[j]
+                if record_states:
+                    for r in range(nv):
+                        ustore[b, r, o] = u[r]
+                        astore[b, r, o] = a[r]
+
+
+@njit(cache=True, inline="always")
+def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+             xi, xd, u, v, dxi, dxd, du, dv, F, tmp):
+    """Right-hand side of the coupled first-order system at geometry index k."""
+    m = omega.shape[0]
+    nc = kt.shape[1]
+    nv = g.shape[1]
+    for j in range(nc):
+        au = 0.0
+        av = 0.0
+        for r in range(nv):
+            au += A[b, j, r] * u[r]
+            av += A[b, j, r] * v[r]
+        nx = 0.0
+        nvv = 0.0
+        dnx = 0.0
+        for i in range(m):
+            nx += Nc[gi, k, j, i] * xi[i]
+            nvv += Nc[gi, k, j, i] * xd[i]
+            dnx += dNc[gi, k, j, i] * xi[i]
+        f = -kt[b, j] * (au - nx - rc[gi, k, j]) - ct[b, j] * (av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j])
+        F[j] = f if f > 0.0 else 0.0
+    for i in range(m):
+        p = 0.0
+        for j in range(nc):
+            p -= Nc[gi, k, j, i] * F[j]
+        dxi[i] = xd[i]
+        dxd[i] = p - 2.0 * zeta[i] * omega[i] * xd[i] - omega[i] * omega[i] * xi[i]
+    for r in range(nv):
+        acc = g[b, r]
+        for j in range(nc):
+            acc += A[b, j, r] * F[j]
+        for c in range(nv):
+            acc -= C[b, r, c] * v[c] + K[b, r, c] * u[c]
+        tmp[r] = acc
+    for r in range(nv):
+        acc = 0.0
+        for c in range(nv):
+            acc += Minv[b, r, c] * tmp[c]
+        du[r] = v[r]
+        dv[r] = acc
+
+
+@njit(cache=True, parallel=True)
+def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
+               Minv, C, K, g, A, kt, ct,
+               xi0, xid0, u0, v0,
+               Ps, is_acc, h, out_every, n_int,
+               resp, forces, ustore, astore, record_states):
+    """Classical RK4 with internal step h; geometry arrays are sampled every h/2
+    (index 2n at t_n, 2n+1 at t_n + h/2), shape (G, 2 n_int + 1, ...)."""
+    B = gidx.shape[0]
+    m = omega.shape[0]
+    nc = kt.shape[1]
+    nv = g.shape[1]
+    S = Ps.shape[0]
+    for b in prange(B):
+        gi = gidx[b]
+        xi = xi0[b].copy()
+        xd = xid0[b].copy()
+        u = u0[b].copy()
+        v = v0[b].copy()
+        k1 = np.empty((4, m))
+        k2 = np.empty((4, m))
+        k3 = np.empty((4, m))
+        k4 = np.empty((4, m))
+        q1 = np.empty((4, nv))
+        q2 = np.empty((4, nv))
+        q3 = np.empty((4, nv))
+        q4 = np.empty((4, nv))
+        ti = np.empty((2, m))
+        tu = np.empty((2, nv))
+        F = np.empty(nc)
+        tmp = np.empty(nv)
+        for n in range(n_int + 1):
+            if n % out_every == 0:
+                # outputs at t_n need the accelerations: one right-hand-side evaluation
+                _rk4_rhs(b, gi, 2 * n, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                         xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
+                o = n // out_every
+                for s in range(S):
+                    acc = 0.0
+                    if is_acc[s]:
+                        for i in range(m):
+                            acc += Ps[s, i] * k1[1, i]
+                    else:
+                        for i in range(m):
+                            acc += Ps[s, i] * xi[i]
+                    resp[b, s, o] = acc
+                for j in range(nc):
+                    forces[b, j, o] = F[j]
+                if record_states:
+                    for r in range(nv):
+                        ustore[b, r, o] = u[r]
+                        astore[b, r, o] = q1[1, r]
+            if n == n_int:
+                break
+            k0 = 2 * n
+            _rk4_rhs(b, gi, k0, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                     xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
+            for i in range(m):
+                ti[0, i] = xi[i] + 0.5 * h * k1[0, i]
+                ti[1, i] = xd[i] + 0.5 * h * k1[1, i]
+            for r in range(nv):
+                tu[0, r] = u[r] + 0.5 * h * q1[0, r]
+                tu[1, r] = v[r] + 0.5 * h * q1[1, r]
+            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                     ti[0], ti[1], tu[0], tu[1], k2[0], k2[1], q2[0], q2[1], F, tmp)
+            for i in range(m):
+                ti[0, i] = xi[i] + 0.5 * h * k2[0, i]
+                ti[1, i] = xd[i] + 0.5 * h * k2[1, i]
+            for r in range(nv):
+                tu[0, r] = u[r] + 0.5 * h * q2[0, r]
+                tu[1, r] = v[r] + 0.5 * h * q2[1, r]
+            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                     ti[0], ti[1], tu[0], tu[1], k3[0], k3[1], q3[0], q3[1], F, tmp)
+            for i in range(m):
+                ti[0, i] = xi[i] + h * k3[0, i]
+                ti[1, i] = xd[i] + h * k3[1, i]
+            for r in range(nv):
+                tu[0, r] = u[r] + h * q3[0, r]
+                tu[1, r] = v[r] + h * q3[1, r]
+            _rk4_rhs(b, gi, k0 + 2, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                     ti[0], ti[1], tu[0], tu[1], k4[0], k4[1], q4[0], q4[1], F, tmp)
+            for i in range(m):
+                xi[i] += h / 6.0 * (k1[0, i] + 2.0 * k2[0, i] + 2.0 * k3[0, i] + k4[0, i])
+                xd[i] += h / 6.0 * (k1[1, i] + 2.0 * k2[1, i] + 2.0 * k3[1, i] + k4[1, i])
+            for r in range(nv):
+                u[r] += h / 6.0 * (q1[0, r] + 2.0 * q2[0, r] + 2.0 * q3[0, r] + q4[0, r])
+                v[r] += h / 6.0 * (q1[1, r] + 2.0 * q2[1, r] + 2.0 * q3[1, r] + q4[1, r])

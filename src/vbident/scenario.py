@@ -1,0 +1,418 @@
+"""Scenario files (TOML): validation with pydantic, errors that name the key, and the objects
+they describe. The reference of every key is ``docs/scenario.md``.
+
+>>> from vbident.scenario import load_scenario
+>>> built = load_scenario("examples/yang_yau.toml")      # doctest: +SKIP
+>>> result = built.crossing().simulate()                  # doctest: +SKIP
+
+Every problem -- invalid TOML, a wrong type, a missing or unknown key (with a did-you-mean), a
+value out of range, a sensor or route off the deck, a file that cannot be read -- raises
+:class:`~vbident.errors.ScenarioError` with one line per problem of the form
+``<file>: <key>: <what is wrong> (got <value>)``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
+
+from vbident.bridge import BeamBridge, ModalBridge, read_modal_npz
+from vbident.errors import DataFileError, ScenarioError
+from vbident.road import ISO_N0, ProfileRoad, SmoothRoad, iso8608_road, roughness_of_class
+from vbident.sensors import Sensor
+from vbident.simulate import Crossing
+from vbident.vehicles import KINEMATIC_PARAMETERS, MODELS, Vehicle
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+PosInt = Annotated[int, Field(ge=1)]
+
+
+def _did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+class _Section(BaseModel):
+    """A scenario table: unknown keys are errors with a did-you-mean suggestion."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _unknown_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            allowed = {f.alias or n for n, f in cls.model_fields.items()}
+            for key in data:
+                if key not in allowed:
+                    raise ValueError(f"unknown key {key!r}{_did_you_mean(str(key), allowed)} "
+                                     f"(allowed: {', '.join(sorted(allowed))})")
+        return data
+
+
+# ---------------------------------------------------------------------------- bridge
+class BeamSpec(_Section):
+    kind: Literal["beam"]
+    length: PosFloat
+    youngs_modulus: PosFloat
+    second_moment: PosFloat
+    mass_per_length: PosFloat
+    bottom_fibre: PosFloat | None = None
+    damping_ratio: NonNegFloat | list[NonNegFloat] = 0.0
+    modes: PosInt = 10
+
+    @model_validator(mode="after")
+    def _damping_per_mode(self):
+        if isinstance(self.damping_ratio, list) and len(self.damping_ratio) != self.modes:
+            raise ValueError(f"damping_ratio has {len(self.damping_ratio)} values but modes = {self.modes}")
+        return self
+
+
+class ModalSpec(_Section):
+    kind: Literal["modal"]
+    file: str
+    modes: PosInt | None = None
+    damping_ratio: NonNegFloat | list[NonNegFloat] | None = None
+    bottom_fibre: PosFloat | None = None
+
+
+BridgeSpec = Annotated[Union[BeamSpec, ModalSpec], Field(discriminator="kind")]
+
+
+# ---------------------------------------------------------------------------- vehicles
+class VehicleSpec(BaseModel):
+    """``[[vehicles]]``: ``model`` plus that model's parameters, and the kinematics."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    model: str
+    speed: PosFloat
+    x0: FiniteFloat = 0.0
+    y: FiniteFloat = 0.0
+    label: str | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _check_model_and_parameters(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        model = data.get("model")
+        if model is None:
+            return data                      # pydantic reports the missing key
+        if model not in MODELS:
+            raise ValueError(f"model: {model!r} is not a vehicle model{_did_you_mean(str(model), MODELS)} "
+                             f"(allowed: {', '.join(MODELS)})")
+        spec = MODELS[model]
+        common = {"model", "label"} | set(KINEMATIC_PARAMETERS)
+        allowed = set(spec.parameters) | common
+        errors = []
+        for key, value in data.items():
+            if key not in allowed:
+                errors.append(f"unknown key {key!r}{_did_you_mean(str(key), allowed)} "
+                              f"(a {model!r} vehicle takes: {', '.join(list(spec.parameters) + sorted(common))})")
+            elif key in spec.parameters:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    errors.append(f"{key}: must be a number, got {value!r}")
+                elif not math.isfinite(value):
+                    errors.append(f"{key}: must be finite, got {value!r}")
+                elif key in spec.positive and value <= 0:
+                    errors.append(f"{key}: must be > 0, got {value!r}")
+                elif value < 0:
+                    errors.append(f"{key}: must be >= 0, got {value!r}")
+        for key, default in spec.parameters.items():
+            if default is None and key not in data:
+                errors.append(f"{key}: missing (a {model!r} vehicle needs {key!r})")
+        if errors:
+            raise ValueError("; ".join(errors))
+        return data
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        return {k: float(v) for k, v in (self.model_extra or {}).items()}
+
+
+# ---------------------------------------------------------------------------- road
+class SmoothSpec(_Section):
+    kind: Literal["smooth"]
+
+
+class IsoSpec(_Section):
+    kind: Literal["iso8608"]
+    road_class: str | None = Field(default=None, alias="class")
+    roughness: PosFloat | None = None
+    n0: PosFloat = ISO_N0
+    n_min: PosFloat = 0.01
+    n_max: PosFloat = 4.0
+    harmonics: PosInt = 1000
+    seed: int
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.road_class is None) == (self.roughness is None):
+            raise ValueError("give exactly one of 'class' (A..H, or good/average/poor...) and "
+                             "'roughness' (Gd(n0) in m^3)")
+        if self.road_class is not None:
+            roughness_of_class(self.road_class)      # raises ValueError naming the allowed values
+        if not self.n_min < self.n_max:
+            raise ValueError(f"n_min = {self.n_min} must be < n_max = {self.n_max}")
+        return self
+
+
+class ProfileSpec(_Section):
+    kind: Literal["profile"]
+    file: str
+
+
+RoadSpec = Annotated[Union[SmoothSpec, IsoSpec, ProfileSpec], Field(discriminator="kind")]
+
+
+# ---------------------------------------------------------------------------- sensors etc.
+class SensorSpec(_Section):
+    name: str
+    kind: Literal["displacement", "acceleration", "strain"]
+    x: FiniteFloat
+    y: FiniteFloat = 0.0
+
+    @field_validator("name")
+    @classmethod
+    def _column_name(cls, v: str) -> str:
+        if not v or v != v.strip() or any(ch in v for ch in ',"\n\r') or v == "time":
+            raise ValueError(f"{v!r} is not a usable column name (non-empty, no commas, quotes or "
+                             "surrounding spaces, not 'time')")
+        return v
+
+
+class SimulationSpec(_Section):
+    dt: PosFloat
+    duration: PosFloat | None = None
+    integrator: Literal["newmark", "rk4"] = "newmark"
+    substeps: PosInt | None = None
+
+
+class IdentifyParameterSpec(_Section):
+    vehicle: Annotated[int, Field(ge=0)]
+    name: str
+    lower: FiniteFloat
+    upper: FiniteFloat
+    initial: FiniteFloat | None = None
+    true: FiniteFloat | None = None
+
+    @model_validator(mode="after")
+    def _bounds(self):
+        if not self.lower < self.upper:
+            raise ValueError(f"lower = {self.lower} must be < upper = {self.upper}")
+        if self.initial is not None and not self.lower <= self.initial <= self.upper:
+            raise ValueError(f"initial = {self.initial} is outside [lower, upper] = [{self.lower}, {self.upper}]")
+        return self
+
+
+class IdentifySpec(_Section):
+    sensors: list[str] = Field(min_length=1)
+    optimizer: str = "ga"
+    seed: int = 1
+    parameters: list[IdentifyParameterSpec] = Field(min_length=1)
+
+
+class ScenarioSpec(_Section):
+    bridge: BridgeSpec
+    vehicles: list[VehicleSpec] = Field(min_length=1)
+    road: RoadSpec = SmoothSpec(kind="smooth")
+    sensors: list[SensorSpec] = Field(min_length=1)
+    simulation: SimulationSpec
+    identify: IdentifySpec | None = None
+
+
+# ---------------------------------------------------------------------------- errors
+_TAGGED = {"bridge": ("beam", "modal"), "road": ("smooth", "iso8608", "profile")}
+
+
+def _loc(loc: tuple) -> str:
+    parts: list[str] = []
+    prev = None
+    for item in loc:
+        if isinstance(item, int):
+            parts[-1] = f"{parts[-1]}[{item}]" if parts else f"[{item}]"
+        elif prev in _TAGGED and item in _TAGGED[prev]:
+            pass                               # the union's tag, not a key of the file
+        elif item in ("function-after", "function-before") or str(item).startswith("function-"):
+            pass
+        else:
+            parts.append(str(item))
+        prev = item
+    return ".".join(parts) or "(top level)"
+
+
+def _format_error(err: dict) -> str:
+    loc = _loc(err["loc"])
+    typ = err["type"]
+    if typ == "union_tag_invalid":
+        ctx = err.get("ctx", {})
+        tags = [t.strip(" '") for t in str(ctx.get("expected_tags", "")).split(",")]
+        return (f"{loc}.{ctx.get('discriminator', 'kind').strip(chr(39))}: {ctx.get('tag')!r} is not allowed"
+                f"{_did_you_mean(str(ctx.get('tag')), tags)} (allowed: {', '.join(tags)})")
+    if typ == "union_tag_not_found":
+        return f"{loc}.kind: missing (say which kind, e.g. kind = \"beam\")"
+    if typ == "missing":
+        return f"{loc}: missing"
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+        return f"{loc}: {msg}"
+    if msg.startswith("Assertion failed, "):
+        msg = msg[len("Assertion failed, "):]
+    return f"{loc}: {msg} (got {err.get('input')!r})"
+
+
+def validate_scenario(data: dict, source: str = "scenario") -> ScenarioSpec:
+    """Validate a scenario given as a dict (as read from TOML)."""
+    try:
+        return ScenarioSpec.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{source}: {_format_error(e)}" for e in exc.errors()]
+        raise ScenarioError("\n".join(lines)) from None
+
+
+# ---------------------------------------------------------------------------- built objects
+@dataclass(frozen=True)
+class BuiltScenario:
+    """The objects a scenario describes."""
+
+    spec: ScenarioSpec
+    source: str
+    base_dir: Path
+    bridge: Any
+    vehicles: tuple[Vehicle, ...]
+    road: Any
+    sensors: tuple[Sensor, ...]
+
+    def crossing(self) -> Crossing:
+        sim = self.spec.simulation
+        try:
+            return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=sim.dt,
+                            duration=sim.duration, integrator=sim.integrator, substeps=sim.substeps)
+        except (ValueError, DataFileError) as exc:
+            raise ScenarioError(f"{self.source}: {exc}") from None
+
+
+def _build_bridge(spec, base_dir: Path, source: str):
+    if isinstance(spec, BeamSpec):
+        damping = tuple(spec.damping_ratio) if isinstance(spec.damping_ratio, list) else spec.damping_ratio
+        return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
+                          modes=spec.modes, damping_ratio=damping, bottom_fibre=spec.bottom_fibre)
+    path = (base_dir / spec.file)
+    try:
+        bridge = read_modal_npz(path, bottom_fibre=spec.bottom_fibre)
+    except DataFileError as exc:
+        raise ScenarioError(f"{source}: bridge.file: {exc}") from None
+    if spec.modes is not None:
+        if spec.modes > bridge.n_modes:
+            raise ScenarioError(f"{source}: bridge.modes: {spec.modes} requested but {spec.file!r} "
+                                f"has {bridge.n_modes} modes (allowed: 1..{bridge.n_modes})")
+        bridge = bridge.truncated(spec.modes)
+    if spec.damping_ratio is not None:
+        z = spec.damping_ratio
+        if isinstance(z, list) and len(z) != bridge.n_modes:
+            raise ScenarioError(f"{source}: bridge.damping_ratio: {len(z)} values for {bridge.n_modes} modes")
+        bridge = bridge.with_damping(z)
+    return bridge
+
+
+def _build_road(spec, base_dir: Path, source: str):
+    if isinstance(spec, SmoothSpec):
+        return SmoothRoad()
+    if isinstance(spec, IsoSpec):
+        rough = spec.roughness if spec.roughness is not None else roughness_of_class(spec.road_class)
+        n0 = spec.n0 if spec.roughness is not None else ISO_N0   # a class is defined at 0.1 cycle/m
+        return iso8608_road(rough, seed=spec.seed, n0=n0, n_min=spec.n_min, n_max=spec.n_max,
+                            harmonics=spec.harmonics)
+    try:
+        return ProfileRoad.from_csv(base_dir / spec.file)
+    except DataFileError as exc:
+        raise ScenarioError(f"{source}: road.file: {exc}") from None
+
+
+def _check_on_deck(bridge, source: str, key: str, x: float | None, y: float | None) -> list[str]:
+    problems = []
+    if x is not None and not bridge.x_start <= x <= bridge.x_end:
+        problems.append(f"{source}: {key}.x: {x!r} is off the bridge (allowed: "
+                        f"{bridge.x_start:g} <= x <= {bridge.x_end:g})")
+    yr = bridge.y_range
+    if y is not None and yr is not None and not yr[0] <= y <= yr[1]:
+        problems.append(f"{source}: {key}.y: {y!r} is off the deck (allowed: {yr[0]:g} <= y <= {yr[1]:g})")
+    return problems
+
+
+def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario") -> BuiltScenario:
+    """Turn a validated scenario into bridge, vehicle, road and sensor objects, with the checks
+    that need them (sensors and routes on the deck, strain available, names unique)."""
+    bridge = _build_bridge(spec.bridge, base_dir, source)
+    road = _build_road(spec.road, base_dir, source)
+    problems: list[str] = []
+    vehicles = []
+    for i, v in enumerate(spec.vehicles):
+        try:
+            vehicles.append(Vehicle(v.model, v.parameters, speed=v.speed, x0=v.x0, y=v.y,
+                                    label=v.label or f"v{i}"))
+        except ValueError as exc:
+            problems.append(f"{source}: vehicles[{i}]: {exc}")
+            continue
+        mats = vehicles[-1].spec.assemble({k: np.array([val]) for k, val in vehicles[-1].params.items()})
+        for j, wheel in enumerate(vehicles[-1].spec.wheels):
+            wy = v.y + float(mats.dy[0, j])
+            for p in _check_on_deck(bridge, source, f"vehicles[{i}]", None, wy):
+                problems.append(p + (f" for wheel {wheel!r}" if len(vehicles[-1].spec.wheels) > 1 else ""))
+    names = set()
+    sensors = []
+    for s, sen in enumerate(spec.sensors):
+        if sen.name in names:
+            problems.append(f"{source}: sensors[{s}].name: {sen.name!r} is used twice (names must be unique)")
+        names.add(sen.name)
+        problems += _check_on_deck(bridge, source, f"sensors[{s}]", sen.x, sen.y)
+        if sen.kind == "strain" and not bridge.has_strain:
+            what = ("bridge.bottom_fibre" if isinstance(spec.bridge, BeamSpec)
+                    else "strain_shapes in the modal file (or bridge.bottom_fibre for a line deck)")
+            problems.append(f"{source}: sensors[{s}].kind: 'strain' needs {what}")
+        sensors.append(Sensor(sen.name, sen.kind, sen.x, sen.y))
+    if spec.identify is not None:
+        for k, name in enumerate(spec.identify.sensors):
+            if name not in names:
+                problems.append(f"{source}: identify.sensors[{k}]: {name!r} is not a sensor"
+                                f"{_did_you_mean(name, names)} (sensors: {', '.join(sorted(names))})")
+        for k, p in enumerate(spec.identify.parameters):
+            if p.vehicle >= len(spec.vehicles):
+                problems.append(f"{source}: identify.parameters[{k}].vehicle: {p.vehicle} but there "
+                                f"are {len(spec.vehicles)} vehicles (allowed: 0..{len(spec.vehicles) - 1})")
+            elif p.vehicle < len(vehicles):
+                allowed = vehicles[p.vehicle].parameter_names
+                if p.name not in allowed:
+                    problems.append(f"{source}: identify.parameters[{k}].name: {p.name!r} is not a "
+                                    f"parameter of vehicle {p.vehicle}{_did_you_mean(p.name, allowed)} "
+                                    f"(allowed: {', '.join(allowed)})")
+    if problems:
+        raise ScenarioError("\n".join(problems))
+    return BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors))
+
+
+def load_scenario(path: str | Path) -> BuiltScenario:
+    """Read, validate and build a scenario file."""
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise ScenarioError(f"{source}: the scenario file does not exist")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+    spec = validate_scenario(data, source)
+    return build_scenario(spec, path.parent, source)

@@ -1,0 +1,66 @@
+"""Responses at stations (paper Eq. 5-7, 26) and measurement noise (Section 4.8).
+
+* displacement: ``w(x, y, t) = Phi(x, y) xi(t)`` (m, positive up);
+* acceleration: ``Phi(x, y) xi''(t)`` (m/s^2, positive up);
+* strain: ``Psi(x, y) xi(t)``, with ``Psi`` the bottom longitudinal strain shapes (tension
+  positive). The paper estimates strain by a central difference of nodal displacements (Eq. 26);
+  here strain comes from the strain shapes of the bridge model (the beam's ``c Phi''``, or the
+  ``strain_shapes`` of a modal file), which is the same quantity without the finite difference.
+
+Noise (Section 4.8): ``noisy = clean + level * RMS(clean) * N(0, 1)``, independent per sample,
+per channel and per batch member, from ``numpy.random.default_rng(seed)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+SensorKind = Literal["displacement", "acceleration", "strain"]
+SENSOR_KINDS = ("displacement", "acceleration", "strain")
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A measurement station on the deck (for a beam, ``y`` is ignored)."""
+
+    name: str
+    kind: SensorKind
+    x: float
+    y: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in SENSOR_KINDS:
+            raise ValueError(f"sensor kind {self.kind!r} is not one of {', '.join(SENSOR_KINDS)}")
+
+
+def sensor_shapes(bridge, sensors: list[Sensor]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of modal shapes that turn ``xi`` (or ``xi''``) into each sensor's reading.
+
+    Returns ``(Ps, is_acc)``: Ps (S, m); is_acc (S,) True where the row multiplies ``xi''``.
+    """
+    m = bridge.n_modes
+    Ps = np.zeros((len(sensors), m))
+    is_acc = np.zeros(len(sensors), dtype=bool)
+    for s, sen in enumerate(sensors):
+        if sen.kind == "strain":
+            Ps[s] = bridge.strains_at([sen.x], [sen.y])[0]
+        else:
+            Ps[s] = bridge.shapes_at([sen.x], [sen.y])[0]
+            is_acc[s] = sen.kind == "acceleration"
+    return Ps, is_acc
+
+
+def add_noise(responses: np.ndarray, level: float, seed: int) -> np.ndarray:
+    """Return ``responses + level * RMS * N(0, 1)`` (Section 4.8); RMS per channel over time.
+
+    ``responses`` has time on its last axis, e.g. (batch, sensors, steps) or (sensors, steps).
+    """
+    if not (np.isfinite(level) and level >= 0):
+        raise ValueError(f"noise level must be >= 0 (a fraction: 0.05 is 5 %), got {level!r}")
+    r = np.asarray(responses, dtype=float)
+    rms = np.sqrt(np.mean(r**2, axis=-1, keepdims=True))
+    rng = np.random.default_rng(seed)
+    return r + level * rms * rng.standard_normal(r.shape)

@@ -1,0 +1,280 @@
+"""The batched forward model: vehicles crossing a bridge, responses at sensors.
+
+>>> from vbident import BeamBridge, Vehicle, Sensor, Crossing
+>>> bridge = BeamBridge(length=25.0, youngs_modulus=2.87e9, second_moment=2.9,
+...                     mass_per_length=2303.0, modes=10)
+>>> car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 0.0}, speed=27.78)
+>>> crossing = Crossing(bridge, [car], [Sensor("mid", "displacement", 12.5)], dt=0.001)
+>>> result = crossing.simulate()                     # a batch of one
+>>> round(float(-result.response("mid").min()), 5)   # peak midspan deflection (m)
+0.00241
+
+A batch varies any named parameter of any vehicle, including its speed, x0 and y:
+
+>>> import numpy as np
+>>> masses = np.linspace(4000.0, 8000.0, 200)[:, None]
+>>> batch = crossing.simulate(masses, names=[(0, "mass")], record_states=False)
+>>> batch.responses.shape                            # (batch, sensors, steps)
+(200, 1, 901)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from vbident import integrate
+from vbident.bridge.modal import omega_of
+from vbident.interaction import (ContactGeometry, contact_geometry, rk4_stable_step,
+                                 stack_vehicles, static_equilibrium)
+from vbident.road import SmoothRoad
+from vbident.sensors import Sensor, sensor_shapes
+from vbident.vehicles import Vehicle
+
+INTEGRATORS = ("newmark", "rk4")
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Responses of a batch of simulations.
+
+    Attributes
+    ----------
+    time : (T,) output times (s), ``t = k dt``.
+    sensor_names : names of the S sensors, in the order of axis 1 of ``responses``.
+    responses : (B, S, T) sensor readings, indexed by batch member, sensor, time (SI units).
+    contact_labels : names of the nc wheels (``"<vehicle>.<wheel>"``).
+    contact_forces : (B, nc, T) tyre forces, compressive positive (N); 0 while a wheel is airborne.
+    dof_labels : names of the nv vehicle DOFs (``"<vehicle>.<dof>"``).
+    vehicle_displacements, vehicle_accelerations : (B, nv, T) or None (``record_states=False``);
+        measured from the unloaded spring position, positive up.
+    parameter_names : ((vehicle, name), ...) of the columns of ``parameter_values``.
+    parameter_values : (B, P) the parameter sets simulated.
+    substeps : internal steps per output step.
+    """
+
+    time: np.ndarray
+    sensor_names: tuple[str, ...]
+    responses: np.ndarray
+    contact_labels: tuple[str, ...]
+    contact_forces: np.ndarray
+    dof_labels: tuple[str, ...]
+    vehicle_displacements: np.ndarray | None
+    vehicle_accelerations: np.ndarray | None
+    parameter_names: tuple[tuple[int, str], ...]
+    parameter_values: np.ndarray
+    substeps: int
+
+    def response(self, name: str, member: int = 0) -> np.ndarray:
+        """Time history (T,) of sensor ``name`` for batch member ``member``."""
+        try:
+            s = self.sensor_names.index(name)
+        except ValueError:
+            raise KeyError(f"no sensor {name!r} (sensors: {', '.join(self.sensor_names)})") from None
+        return self.responses[member, s]
+
+
+class Crossing:
+    """Vehicles crossing a bridge: the coupled model of Eq. 18-25, ready to simulate batches.
+
+    Parameters
+    ----------
+    bridge : a :class:`~vbident.bridge.modal.Bridge` (beam or modal).
+    vehicles : the vehicles, with nominal parameters.
+    sensors : stations whose responses are returned.
+    road : road profile (default smooth).
+    dt : output sample interval (s).
+    duration : simulated time (s); default until the last wheel has left the bridge.
+    integrator : ``"newmark"`` (default; average acceleration, unconditionally stable) or
+        ``"rk4"`` (the paper's; internal step chosen for stability).
+    substeps : internal steps per output step; default 1 for Newmark and the smallest stable
+        number for RK4.
+    """
+
+    def __init__(self, bridge, vehicles: Sequence[Vehicle], sensors: Sequence[Sensor], road=None, *,
+                 dt: float, duration: float | None = None, integrator: str = "newmark",
+                 substeps: int | None = None):
+        if not vehicles:
+            raise ValueError("at least one vehicle is needed")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be > 0, got {dt!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator {integrator!r} is not one of {', '.join(INTEGRATORS)}")
+        if substeps is not None and int(substeps) < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        self.bridge = bridge
+        self.vehicles = tuple(vehicles)
+        self.sensors = tuple(sensors)
+        self.road = road if road is not None else SmoothRoad()
+        self.dt = float(dt)
+        self.integrator = integrator
+        self.substeps = None if substeps is None else int(substeps)
+        if duration is None:
+            duration = self.default_duration()
+        if not (np.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be > 0, got {duration!r} (do the vehicles reach the bridge?)")
+        self.duration = float(duration)
+        self.n_out = int(round(self.duration / self.dt)) + 1
+        self.time = np.arange(self.n_out) * self.dt
+        self.omega = omega_of(bridge)
+        self.zeta = np.asarray(bridge.damping_ratios, dtype=float)
+        self.Ps, self.is_acc = sensor_shapes(bridge, list(self.sensors))
+        self.contact_labels = tuple(f"{v.label or f'v{i}'}.{w}" for i, v in enumerate(self.vehicles)
+                                    for w in v.spec.wheels)
+        self.dof_labels = tuple(f"{v.label or f'v{i}'}.{d}" for i, v in enumerate(self.vehicles)
+                                for d in v.spec.dofs)
+
+    # ------------------------------------------------------------------ parameters
+    @property
+    def parameter_names(self) -> tuple[tuple[int, str], ...]:
+        """Every (vehicle index, parameter name) a batch may vary."""
+        return tuple((i, n) for i, v in enumerate(self.vehicles) for n in v.parameter_names)
+
+    def default_duration(self) -> float:
+        """Time until the rearmost wheel of the last vehicle leaves the bridge."""
+        one = self._vehicle_matrices(self._batch_params(None, None, 1))
+        t = 0.0
+        for i, v in enumerate(self.vehicles):
+            rear = v.x0 + one.dx[0, one.wheel_vehicle == i].min()
+            t = max(t, (self.bridge.x_end - rear) / v.speed)
+        return t
+
+    def _batch_params(self, values, names, B):
+        """Per vehicle, a dict name -> (B,) array of every parameter."""
+        per = [{n: np.full(B, v.value(n)) for n in v.parameter_names} for v in self.vehicles]
+        if values is not None:
+            valid = set(self.parameter_names)
+            for c, key in enumerate(names):
+                key = (int(key[0]), str(key[1]))
+                if key not in valid:
+                    raise ValueError(f"unknown parameter {key}: vehicle {key[0]} has "
+                                     f"{', '.join(self.vehicles[key[0]].parameter_names) if 0 <= key[0] < len(self.vehicles) else 'no such vehicle'}")
+                per[key[0]][key[1]] = values[:, c].astype(float)
+        return per
+
+    def _vehicle_matrices(self, per):
+        mats = []
+        for v, p in zip(self.vehicles, per):
+            phys = {n: p[n] for n in v.spec.parameters}
+            mats.append(v.spec.assemble(phys))
+        return stack_vehicles(mats)
+
+    # ------------------------------------------------------------------ simulation
+    def simulate(self, values=None, *, names: Sequence[tuple[int, str]] | None = None,
+                 record_states: bool = True) -> SimulationResult:
+        """Simulate a batch.
+
+        ``values`` (B, P) gives, for each batch member, the parameters named in ``names``
+        (``[(vehicle index, parameter name), ...]``); the others keep their nominal values.
+        With ``values=None`` the nominal vehicles are simulated (a batch of one).
+        """
+        if values is None:
+            names = ()
+            values_arr = np.zeros((1, 0))
+        else:
+            values_arr = np.atleast_2d(np.asarray(values, dtype=float))
+            if names is None or values_arr.shape[1] != len(names):
+                raise ValueError(f"values has {values_arr.shape[1]} columns but names has "
+                                 f"{0 if names is None else len(names)} entries")
+            if not np.all(np.isfinite(values_arr)):
+                raise ValueError("parameter values must be finite")
+        B = values_arr.shape[0]
+        per = self._batch_params(values_arr if names else None, names, B)
+        for i, p in enumerate(per):
+            spec = self.vehicles[i].spec
+            for n, arr in p.items():
+                if n in spec.positive or n == "speed":
+                    if np.any(arr <= 0):
+                        raise ValueError(f"vehicle {i} parameter {n!r} must be > 0")
+                elif n in spec.parameters and np.any(arr < 0):
+                    raise ValueError(f"vehicle {i} parameter {n!r} must be >= 0")
+        veh = self._vehicle_matrices(per)
+        nc = veh.A.shape[1]
+        nv = veh.M.shape[1]
+
+        # distinct kinematics -> one geometry each
+        wv = veh.wheel_vehicle
+        speed_w = np.stack([per[i]["speed"] for i in wv], axis=1)          # (B, nc)
+        x0_w = np.stack([per[i]["x0"] for i in wv], axis=1) + veh.dx
+        y_w = np.stack([per[i]["y"] for i in wv], axis=1) + veh.dy
+        key = np.concatenate([speed_w, x0_w, y_w], axis=1)
+        uniq, gidx = np.unique(key, axis=0, return_inverse=True)
+        gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
+        gs, gx, gy = uniq[:, :nc], uniq[:, nc:2 * nc], uniq[:, 2 * nc:]
+
+        substeps = self.substeps
+        if self.integrator == "rk4" and substeps is None:
+            coarse = contact_geometry(self.bridge, self.road, self.time, gs, gx, gy)
+            h = rk4_stable_step(self.omega, self.zeta, veh, coarse)
+            substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
+        substeps = substeps or 1
+        h = self.dt / substeps
+        n_int = (self.n_out - 1) * substeps
+        per_step = 2 if self.integrator == "rk4" else 1
+        t_geo = np.arange(n_int * per_step + 1) * (h / per_step)
+        geo = contact_geometry(self.bridge, self.road, t_geo, gs, gx, gy)
+
+        # static equilibrium at t = 0 and the initial accelerations
+        N0, dN0 = geo.N[gidx, 0], geo.dN[gidx, 0]
+        r0, rd0, V0 = geo.r[gidx, 0], geo.rdot[gidx, 0], geo.V[gidx, 0]
+        xi0, u0, Fs = static_equilibrium(self.omega, veh, N0, r0)
+        if np.any(Fs < 0):
+            b, j = np.argwhere(Fs < 0)[0]
+            raise ValueError(f"wheel {self.contact_labels[j]} is not pressed onto the road in static "
+                             f"equilibrium (force {Fs[b, j]:.4g} N): check the vehicle's parameters")
+        F0 = Fs + veh.c * (V0 * np.einsum("bjm,bm->bj", dN0, xi0) + rd0)
+        F0 = np.maximum(F0, 0.0)
+        B_ = xi0.shape[0]
+        xid0 = np.zeros_like(xi0)
+        xidd0 = -(self.omega**2) * xi0 - np.einsum("bjm,bj->bm", N0, F0)
+        v0 = np.zeros_like(u0)
+        Minv = np.linalg.inv(veh.M)
+        a0 = np.einsum("bvw,bw->bv", Minv,
+                       veh.gravity + np.einsum("bjv,bj->bv", veh.A, F0) - np.einsum("bvw,bw->bv", veh.K, u0))
+
+        S = len(self.sensors)
+        resp = np.zeros((B_, S, self.n_out))
+        forces = np.zeros((B_, nc, self.n_out))
+        if record_states:
+            ust = np.zeros((B_, nv, self.n_out))
+            ast = np.zeros((B_, nv, self.n_out))
+        else:
+            ust = ast = np.zeros((1, 1, 1))
+        c = np.ascontiguousarray
+        if self.integrator == "newmark":
+            Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
+            Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
+            integrate.newmark_kernel(
+                self.omega, self.zeta, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
+                c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.A), c(veh.k), c(veh.c), c(Z),
+                c(xi0), xid0, c(xidd0), c(u0), v0, c(a0), c(F0),
+                self.Ps, self.is_acc, h, substeps, n_int,
+                resp, forces, ust, ast, record_states)
+        else:
+            integrate.rk4_kernel(
+                self.omega, self.zeta, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
+                c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.A), c(veh.k), c(veh.c),
+                c(xi0), xid0, c(u0), v0,
+                self.Ps, self.is_acc, h, substeps, n_int,
+                resp, forces, ust, ast, record_states)
+        return SimulationResult(
+            time=self.time, sensor_names=tuple(s.name for s in self.sensors), responses=resp,
+            contact_labels=self.contact_labels, contact_forces=forces, dof_labels=self.dof_labels,
+            vehicle_displacements=ust if record_states else None,
+            vehicle_accelerations=ast if record_states else None,
+            parameter_names=tuple((int(a), str(b)) for a, b in names), parameter_values=values_arr,
+            substeps=substeps)
+
+    def geometry(self) -> ContactGeometry:
+        """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
+        per = self._batch_params(None, None, 1)
+        veh = self._vehicle_matrices(per)
+        wv = veh.wheel_vehicle
+        sp = np.array([[per[i]["speed"][0] for i in wv]])
+        x0 = np.array([[per[i]["x0"][0] for i in wv]]) + veh.dx
+        y = np.array([[per[i]["y"][0] for i in wv]]) + veh.dy
+        return contact_geometry(self.bridge, self.road, self.time, sp, x0, y)
+
+
