@@ -43,7 +43,7 @@ def simulate(
     scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
     output: Path = typer.Option(..., "-o", "--output", help="CSV file to write: time plus one column per sensor"),
     noise: Optional[float] = typer.Option(None, "--noise", help="measurement noise level as a fraction of each channel's RMS (0.05 = 5 %); needs --seed"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="seed of the noise generator"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="seed of the noise generator (>= 0)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG file with one panel per sensor"),
 ) -> None:
     """Simulate the scenario's crossing and write the sensor responses to CSV."""
@@ -53,12 +53,18 @@ def simulate(
 
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         _fail(f"--noise: {noise!r} is not allowed (a fraction >= 0, e.g. 0.05 for 5 %)")
+    if seed is not None and seed < 0:
+        _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
     if noise is not None and seed is None:
         _fail("--noise needs --seed N so that the noise can be reproduced")
     if output.suffix.lower() != ".csv":
         _fail(f"-o/--output: {str(output)!r} should end in .csv")
-    if not output.parent.exists():
+    if not output.parent.is_dir():
         _fail(f"-o/--output: the folder {str(output.parent)!r} does not exist")
+    if plot is not None and plot.suffix.lower() != ".png":
+        _fail(f"--plot: {str(plot)!r} should end in .png")
+    if plot is not None and not plot.parent.is_dir():
+        _fail(f"--plot: the folder {str(plot.parent)!r} does not exist")
     t0 = time.perf_counter()
     built = load_scenario(scenario)
     crossing = built.crossing()
@@ -79,8 +85,7 @@ def simulate(
 @app.command()
 @_input_errors
 def demo() -> None:
-    """Simulate the Yang & Yau sprung-mass benchmark and print the peak midspan deflection and
-    the dynamic amplification."""
+    """Simulate the Yang & Yau benchmark; print peak deflection and dynamic amplification."""
     from rich.console import Console
     from rich.table import Table
 

@@ -45,7 +45,8 @@ def _did_you_mean(word: str, options) -> str:
 class _Section(BaseModel):
     """A scenario table: unknown keys are errors with a did-you-mean suggestion."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    # strict: a TOML string "25" or a boolean is not a number, 3.0 is not an integer
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, strict=True)
 
     @model_validator(mode="before")
     @classmethod
@@ -92,7 +93,7 @@ BridgeSpec = Annotated[Union[BeamSpec, ModalSpec], Field(discriminator="kind")]
 class VehicleSpec(BaseModel):
     """``[[vehicles]]``: ``model`` plus that model's parameters, and the kinematics."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
 
     model: str
     speed: PosFloat
@@ -153,15 +154,22 @@ class IsoSpec(_Section):
     n_min: PosFloat = 0.01
     n_max: PosFloat = 4.0
     harmonics: PosInt = 1000
-    seed: int
+    seed: Annotated[int, Field(ge=0)]
+
+    @field_validator("road_class")
+    @classmethod
+    def _known_class(cls, v: str | None) -> str | None:
+        if v is not None:
+            roughness_of_class(v)                    # raises ValueError naming the allowed values
+        return v
 
     @model_validator(mode="after")
     def _one_of(self):
         if (self.road_class is None) == (self.roughness is None):
+            given = (f"class = {self.road_class!r} and roughness = {self.roughness!r}"
+                     if self.road_class is not None else "neither")
             raise ValueError("give exactly one of 'class' (A..H, or good/average/poor...) and "
-                             "'roughness' (Gd(n0) in m^3)")
-        if self.road_class is not None:
-            roughness_of_class(self.road_class)      # raises ValueError naming the allowed values
+                             f"'roughness' (Gd(n0) in m^3); got {given}")
         if not self.n_min < self.n_max:
             raise ValueError(f"n_min = {self.n_min} must be < n_max = {self.n_max}")
         return self
@@ -217,8 +225,8 @@ class IdentifyParameterSpec(_Section):
 
 class IdentifySpec(_Section):
     sensors: list[str] = Field(min_length=1)
-    optimizer: str = "ga"
-    seed: int = 1
+    optimizer: Literal["ga"] = "ga"
+    seed: Annotated[int, Field(ge=0)] = 1
     parameters: list[IdentifyParameterSpec] = Field(min_length=1)
 
 
@@ -303,6 +311,45 @@ class BuiltScenario:
             raise ScenarioError(f"{self.source}: {exc}") from None
 
 
+MAX_OUTPUT_STEPS = 10_000_000
+"""A scenario asking for more output samples than this is refused (bounded memory)."""
+
+
+def _check_crossing(built: BuiltScenario) -> list[str]:
+    """Checks that need the whole scenario: every vehicle reaches the bridge, the duration holds
+    a useful number of samples, a measured profile covers every wheel path."""
+    src, spec = built.source, built.spec
+    problems = []
+    x_end = built.bridge.x_end
+    rear = [v.x0 + float(v.wheel_offsets()[0].min()) for v in built.vehicles]
+    front = [v.x0 + float(v.wheel_offsets()[0].max()) for v in built.vehicles]
+    for i, v in enumerate(built.vehicles):
+        if rear[i] >= x_end:
+            problems.append(f"{src}: vehicles[{i}].x0: {v.x0!r} puts the vehicle past the end of the "
+                            f"bridge (x = {x_end:g} m); it never crosses (allowed: x0 < {x_end - (rear[i] - v.x0):g})")
+    if problems:
+        return problems
+    sim = spec.simulation
+    if sim.duration is not None:
+        duration = sim.duration
+    else:
+        duration = max((x_end - r) / v.speed for r, v in zip(rear, built.vehicles))
+    steps = duration / sim.dt
+    if steps < 2:
+        problems.append(f"{src}: simulation.dt: {sim.dt!r} s leaves fewer than 3 samples in the "
+                        f"{duration:.4g} s simulated (allowed: dt <= {duration / 2:.4g} s)")
+    elif steps > MAX_OUTPUT_STEPS:
+        problems.append(f"{src}: simulation: {duration:.4g} s at dt = {sim.dt!r} s is {steps:.3g} samples "
+                        f"(allowed: at most {MAX_OUTPUT_STEPS:,}); check duration, dt and the vehicles' x0")
+    if not problems and isinstance(built.road, ProfileRoad):
+        lo = min(rear)
+        hi = max(f + v.speed * duration for f, v in zip(front, built.vehicles))
+        if lo < built.road.x[0] - 1e-9 or hi > built.road.x[-1] + 1e-9:
+            problems.append(f"{src}: road.file: the wheels travel over x = {lo:.3f} .. {hi:.3f} m but "
+                            f"{spec.road.file!r} covers only x = {built.road.x[0]:.3f} .. {built.road.x[-1]:.3f} m")
+    return problems
+
+
 def _build_bridge(spec, base_dir: Path, source: str):
     if isinstance(spec, BeamSpec):
         damping = tuple(spec.damping_ratio) if isinstance(spec.damping_ratio, list) else spec.damping_ratio
@@ -365,9 +412,9 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
         except ValueError as exc:
             problems.append(f"{source}: vehicles[{i}]: {exc}")
             continue
-        mats = vehicles[-1].spec.assemble({k: np.array([val]) for k, val in vehicles[-1].params.items()})
+        dy = vehicles[-1].wheel_offsets()[1]
         for j, wheel in enumerate(vehicles[-1].spec.wheels):
-            wy = v.y + float(mats.dy[0, j])
+            wy = v.y + float(dy[j])
             for p in _check_on_deck(bridge, source, f"vehicles[{i}]", None, wy):
                 problems.append(p + (f" for wheel {wheel!r}" if len(vehicles[-1].spec.wheels) > 1 else ""))
     names = set()
@@ -399,13 +446,19 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
                                     f"(allowed: {', '.join(allowed)})")
     if problems:
         raise ScenarioError("\n".join(problems))
-    return BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors))
+    built = BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors))
+    problems = _check_crossing(built)
+    if problems:
+        raise ScenarioError("\n".join(problems))
+    return built
 
 
 def load_scenario(path: str | Path) -> BuiltScenario:
     """Read, validate and build a scenario file."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise ScenarioError(f"{source}: is a folder, not a scenario file")
     if not path.is_file():
         raise ScenarioError(f"{source}: the scenario file does not exist")
     try:

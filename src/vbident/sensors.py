@@ -60,6 +60,8 @@ def add_noise(responses: np.ndarray, level: float, seed: int) -> np.ndarray:
     """
     if not (np.isfinite(level) and level >= 0):
         raise ValueError(f"noise level must be >= 0 (a fraction: 0.05 is 5 %), got {level!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     r = np.asarray(responses, dtype=float)
     rms = np.sqrt(np.mean(r**2, axis=-1, keepdims=True))
     rng = np.random.default_rng(seed)

@@ -134,12 +134,8 @@ class Crossing:
 
     def default_duration(self) -> float:
         """Time until the rearmost wheel of the last vehicle leaves the bridge."""
-        one = self._vehicle_matrices(self._batch_params(None, None, 1))
-        t = 0.0
-        for i, v in enumerate(self.vehicles):
-            rear = v.x0 + one.dx[0, one.wheel_vehicle == i].min()
-            t = max(t, (self.bridge.x_end - rear) / v.speed)
-        return t
+        return max((self.bridge.x_end - v.x0 - v.wheel_offsets()[0].min()) / v.speed
+                   for v in self.vehicles)
 
     def _batch_params(self, values, names, B):
         """Per vehicle, a dict name -> (B,) array of every parameter."""

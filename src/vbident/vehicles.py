@@ -176,3 +176,12 @@ class Vehicle:
 
     def gross_weight(self) -> float:
         return self.spec.gross_weight(self.params)
+
+    def matrices(self) -> VehicleMatrices:
+        """The model's matrices for the nominal parameters (a batch of one)."""
+        return self.spec.assemble({k: np.array([v]) for k, v in self.params.items()})
+
+    def wheel_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(dx, dy) of each wheel's contact point from the reference point, nominal values."""
+        m = self.matrices()
+        return m.dx[0].copy(), m.dy[0].copy()

@@ -44,6 +44,10 @@ def read_modal_npz(path: str | Path, *, bottom_fibre: float | None = None) -> Mo
     path = Path(path)
     if not path.is_file():
         raise DataFileError(f"modal file {str(path)!r} does not exist")
+    with open(path, "rb") as fh:
+        if fh.read(4) != b"PK\x03\x04":
+            raise DataFileError(f"modal file {str(path)!r} is not a .npz file (a .npz is a zip archive "
+                                "of arrays, as written by numpy.savez or vbident.write_modal_npz)")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in data.files}

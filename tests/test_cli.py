@@ -1,0 +1,259 @@
+"""The ``vbident`` command line (DESIGN.md, "Commands"): outputs of ``simulate`` and ``demo``,
+``--help`` everywhere, and bad input -> one message on stderr, exit code 2, never a traceback.
+
+Most tests run the typer app in-process with ``CliRunner`` (fast); a few run the installed
+console script in a subprocess to prove what a user's shell sees.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import vbident
+from vbident.cli import app
+
+EXAMPLE = Path(vbident.__file__).parent / "examples" / "yang_yau.toml"
+DT = 0.001                                  # [simulation] dt of the example
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+ENV = {"COLUMNS": "200", "NO_COLOR": "1"}  # wide, plain output: rich tables and help stay on one line
+
+
+def run(*args: str):
+    return CliRunner().invoke(app, [str(a) for a in args], env=ENV)
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def assert_input_error(result, *parts: str) -> str:
+    """Exit code 2, a message on stderr naming ``parts``, nothing escaped."""
+    assert result.exit_code == 2, (result.exit_code, result.stdout, result.stderr, result.exception)
+    assert isinstance(result.exception, SystemExit), repr(result.exception)
+    assert "Traceback" not in result.stderr + result.stdout
+    for p in parts:
+        assert p in result.stderr, f"{p!r} not in stderr:\n{result.stderr}"
+    return result.stderr
+
+
+@pytest.fixture(scope="module")
+def clean_csv(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("clean") / "clean.csv"
+    result = run("simulate", EXAMPLE, "-o", out)
+    assert result.exit_code == 0, (result.stdout, result.stderr, result.exception)
+    return out
+
+
+@pytest.fixture
+def bad_scenario(tmp_path) -> Path:
+    path = tmp_path / "bad.toml"
+    path.write_text(EXAMPLE.read_text().replace("length = 25.0", "lenght = 25.0"))
+    return path
+
+
+# ============================================================================= simulate
+def test_simulate_writes_header_and_time_column(clean_csv):
+    header, data = read_csv(clean_csv)
+    assert header == ["time", "mid_d", "mid_a", "mid_e"]
+    assert data.shape == (901, 4)                      # 0 .. 0.9 s at 1 ms
+    t = data[:, 0]
+    assert t[0] == 0.0
+    np.testing.assert_allclose(np.diff(t), DT, rtol=1e-8)
+    assert np.all(np.isfinite(data))
+    assert -data[:, 1].min() == pytest.approx(2.407e-3, rel=2e-3)   # the benchmark's peak
+
+
+def test_simulate_reports_what_it_wrote(tmp_path):
+    out = tmp_path / "r.csv"
+    result = run("simulate", EXAMPLE, "-o", out)
+    assert result.exit_code == 0
+    assert str(out) in result.stdout
+    assert "901 samples x 3 sensors" in result.stdout
+    assert result.stderr == ""
+
+
+def test_noise_is_reproducible_and_has_the_requested_level(tmp_path, clean_csv):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    for out in (a, b):
+        result = run("simulate", EXAMPLE, "-o", out, "--noise", "0.05", "--seed", "3")
+        assert result.exit_code == 0, (result.stderr, result.exception)
+    assert a.read_bytes() == b.read_bytes()
+
+    header, noisy = read_csv(a)
+    _, clean = read_csv(clean_csv)
+    assert header == ["time", "mid_d", "mid_a", "mid_e"]
+    np.testing.assert_array_equal(noisy[:, 0], clean[:, 0])         # time is not noisy
+    diff = noisy[:, 1:] - clean[:, 1:]
+    assert np.all(np.abs(diff).max(axis=0) > 0)
+    rms = lambda v: np.sqrt(np.mean(v**2, axis=0))                  # noqa: E731
+    ratio = rms(diff) / rms(clean[:, 1:])
+    # noise = 0.05 * RMS(clean) * N(0, 1) per sample (DESIGN.md). Over n = 901 samples the RMS
+    # of N(0, 1) draws has a relative standard error of 1/sqrt(2n) = 2.4 %; +-15 % is > 6 sigma,
+    # so the check holds for any seed yet catches a wrong scale (e.g. std instead of RMS of a
+    # signal with a large static part, or a level taken as a percentage).
+    np.testing.assert_allclose(ratio, 0.05, rtol=0.15)
+    # the channels get independent noise
+    z = diff / rms(clean[:, 1:])
+    assert abs(np.corrcoef(z.T)[0, 1]) < 0.2
+
+
+def test_other_seed_gives_other_noise(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    run("simulate", EXAMPLE, "-o", a, "--noise", "0.05", "--seed", "3")
+    run("simulate", EXAMPLE, "-o", b, "--noise", "0.05", "--seed", "4")
+    assert read_csv(a)[1][:, 1:].tolist() != read_csv(b)[1][:, 1:].tolist()
+
+
+def test_noise_without_seed(tmp_path):
+    out = tmp_path / "n.csv"
+    result = run("simulate", EXAMPLE, "-o", out, "--noise", "0.05")
+    assert_input_error(result, "--noise", "--seed")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("level", ["-0.1", "nan"])
+def test_noise_level_out_of_range(tmp_path, level):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "n.csv", "--noise", level, "--seed", "1")
+    assert_input_error(result, "--noise", level)
+
+
+def test_negative_noise_seed(tmp_path):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "n.csv", "--noise", "0.05", "--seed", "-1")
+    assert_input_error(result, "--seed", "-1")
+
+
+def test_plot_writes_a_png(tmp_path):
+    out, png = tmp_path / "r.csv", tmp_path / "r.png"
+    result = run("simulate", EXAMPLE, "-o", out, "--plot", png)
+    assert result.exit_code == 0, (result.stderr, result.exception)
+    assert png.read_bytes()[:8] == PNG_SIGNATURE
+    assert png.stat().st_size > 5000                    # a figure, not an empty file
+    assert out.exists()
+
+
+def test_plot_into_missing_folder(tmp_path):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "r.csv", "--plot", tmp_path / "no" / "r.png")
+    assert_input_error(result, "--plot")
+
+
+def test_plot_with_wrong_suffix(tmp_path):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "r.csv", "--plot", tmp_path / "r.txt")
+    assert_input_error(result, "--plot", ".png")
+
+
+# ============================================================================= bad input
+def test_bad_scenario(bad_scenario, tmp_path):
+    out = tmp_path / "r.csv"
+    result = run("simulate", bad_scenario, "-o", out)
+    err = assert_input_error(result, str(bad_scenario), "bridge", "'lenght'", "did you mean 'length'?")
+    assert err.startswith("error: ")
+    assert result.stdout == ""
+    assert not out.exists()
+
+
+def test_missing_scenario_file(tmp_path):
+    missing = tmp_path / "absent.toml"
+    result = run("simulate", missing, "-o", tmp_path / "r.csv")
+    assert_input_error(result, str(missing), "does not exist")
+
+
+def test_profile_too_short_is_an_input_error(tmp_path):
+    """A DataFileError raised during the simulation (not at load) is still a clean exit 2."""
+    (tmp_path / "road.csv").write_text("x,elevation\n" + "".join(f"{x},0.0\n" for x in range(11)))
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(EXAMPLE.read_text().replace('kind = "smooth"',
+                                                    'kind = "profile"\nfile = "road.csv"'))
+    result = run("simulate", scenario, "-o", tmp_path / "r.csv")
+    assert_input_error(result, "road.csv")
+
+
+def test_output_must_be_csv(tmp_path):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "r.txt")
+    assert_input_error(result, "--output", "r.txt", ".csv")
+
+
+def test_output_folder_must_exist(tmp_path):
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "nowhere" / "r.csv")
+    assert_input_error(result, "--output", "nowhere", "does not exist")
+
+
+def test_missing_output_option():
+    result = run("simulate", EXAMPLE)
+    assert result.exit_code == 2
+    assert "--output" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+# ============================================================================= demo and help
+def test_demo_prints_the_benchmark():
+    result = run("demo")
+    assert result.exit_code == 0, (result.stderr, result.exception)
+    row = next(line for line in result.stdout.splitlines() if "peak midspan deflection" in line)
+    value = float(re.findall(r"\d\.\d+e[-+]\d+", row)[0])          # vbident's column comes first
+    assert value == pytest.approx(2.407e-3, abs=2e-6)
+    assert "dynamic amplification" in result.stdout
+
+
+@pytest.mark.parametrize("command,expected", [
+    ([], ["simulate", "demo"]),
+    (["simulate"], ["--output", "--noise", "--seed", "--plot"]),
+    (["demo"], ["Yang & Yau"]),
+])
+def test_help(command, expected):
+    result = run(*command, "--help")
+    assert result.exit_code == 0, (result.stdout, result.stderr)
+    assert "Usage" in result.stdout
+    for word in expected:
+        assert word in result.stdout
+
+
+def test_unknown_command():
+    result = run("simulat")
+    assert result.exit_code == 2
+    assert "Traceback" not in result.stderr + result.stdout
+
+
+# ============================================================================= real processes
+def _console_script() -> Path:
+    exe = Path(sys.executable).parent / ("vbident.exe" if os.name == "nt" else "vbident")
+    assert exe.exists(), f"console script not installed next to {sys.executable}"
+    return exe
+
+
+def _subprocess(args, cwd: Path):
+    env = {**os.environ, **ENV}
+    return subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=cwd, env=env)
+
+
+def test_console_script_bad_scenario(bad_scenario, tmp_path):
+    proc = _subprocess([str(_console_script()), "simulate", str(bad_scenario), "-o", "r.csv"], tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert proc.stderr.startswith("error: ")
+    assert "did you mean 'length'?" in proc.stderr
+    assert proc.stdout == ""
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_module_missing_scenario(tmp_path):
+    proc = _subprocess([sys.executable, "-m", "vbident.cli", "simulate", "absent.toml", "-o", "r.csv"],
+                       tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip() == "error: absent.toml: the scenario file does not exist"
+
+
+def test_console_script_simulate(tmp_path):
+    proc = _subprocess([str(_console_script()), "simulate", str(EXAMPLE), "-o", "r.csv"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert read_csv(tmp_path / "r.csv")[0] == ["time", "mid_d", "mid_a", "mid_e"]
