@@ -84,6 +84,48 @@ def simulate(
 
 @app.command()
 @_input_errors
+def modes(
+    scenario: Path = typer.Argument(..., help="scenario file (TOML); only its [bridge] is used"),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="write the modes to this .npz modal file"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG file with the first mode shapes on the deck"),
+) -> None:
+    """Print the bridge's natural frequencies with a description of each mode."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from vbident.bridge import write_modal_npz
+    from vbident.bridge.modal import describe_modes
+    from vbident.scenario import load_bridge
+
+    for opt, value, suffix in (("-o/--output", output, ".npz"), ("--plot", plot, ".png")):
+        if value is not None and value.suffix.lower() != suffix:
+            _fail(f"{opt}: {str(value)!r} should end in {suffix}")
+        if value is not None and not value.parent.is_dir():
+            _fail(f"{opt}: the folder {str(value.parent)!r} does not exist")
+    t0 = time.perf_counter()
+    bridge = load_bridge(scenario)
+    elapsed = time.perf_counter() - t0
+    desc = describe_modes(bridge)
+    table = Table(title=f"{scenario.name}: {bridge.n_modes} modes")
+    table.add_column("mode", justify="right")
+    table.add_column("Hz", justify="right")
+    table.add_column("damping", justify="right")
+    table.add_column("description")
+    for k, (f, z, d) in enumerate(zip(bridge.frequencies_hz, bridge.damping_ratios, desc)):
+        table.add_row(str(k + 1), f"{f:.3f}", f"{z:.3f}", d)
+    Console().print(table)
+    if output is not None:
+        write_modal_npz(output, bridge)
+        typer.echo(f"wrote {output}")
+    if plot is not None:
+        from vbident.plots import plot_mode_shapes
+        plot_mode_shapes(plot, bridge, desc)
+        typer.echo(f"wrote {plot}")
+    typer.echo(f"bridge ready in {elapsed:.2f} s")
+
+
+@app.command()
+@_input_errors
 def demo() -> None:
     """Simulate the Yang & Yau benchmark; print peak deflection and dynamic amplification."""
     from rich.console import Console

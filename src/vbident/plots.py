@@ -30,3 +30,42 @@ def plot_responses(path: str | Path, time: np.ndarray, channels: list[tuple[str,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_mode_shapes(path: str | Path, bridge, descriptions: list[str], n: int = 6) -> Path:
+    """The first ``n`` vertical mode shapes: contour maps on a plate deck, curves on a line."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = min(n, bridge.n_modes)
+    cols = 2 if n > 1 else 1
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 2.8 * rows), squeeze=False)
+    xs = np.linspace(bridge.x_start, bridge.x_end, 121)
+    f = bridge.frequencies_hz
+    for k in range(rows * cols):
+        ax = axes.flat[k]
+        if k >= n:
+            ax.axis("off")
+            continue
+        if bridge.y_range is None:
+            ax.plot(xs, bridge.shapes_at(xs, 0 * xs)[:, k], lw=1.2)
+            ax.axhline(0, color="0.6", lw=0.6)
+            ax.set_xlabel("x [m]")
+        else:
+            ys = np.linspace(*bridge.y_range, 61)
+            X, Y = np.meshgrid(xs, ys, indexing="ij")
+            Z = bridge.shapes_at(X.ravel(), Y.ravel())[:, k].reshape(X.shape)
+            lim = np.abs(Z).max() or 1.0
+            ax.contourf(X, Y, Z, levels=np.linspace(-lim, lim, 21), cmap="RdBu_r")
+            ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=0.6)
+            ax.set_aspect("equal")
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]")
+        ax.set_title(f"mode {k + 1}: {f[k]:.2f} Hz, {descriptions[k]}", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -86,7 +86,60 @@ class ModalSpec(_Section):
     bottom_fibre: PosFloat | None = None
 
 
-BridgeSpec = Annotated[Union[BeamSpec, ModalSpec], Field(discriminator="kind")]
+Mesh = Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=2, max_length=2)]
+
+
+class SlabSpec(_Section):
+    """The paper's slab bridge, built with OpenSees; keys left out take the defaults of
+    vbident.bridge.fe.SlabModel (the paper's slab)."""
+
+    kind: Literal["slab"]
+    length: PosFloat | None = None
+    width: PosFloat | None = None
+    thickness: PosFloat | None = None
+    youngs_modulus: PosFloat | None = None
+    density: PosFloat | None = None
+    poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
+    damping_ratio: NonNegFloat | None = None
+    modes: PosInt | None = None
+    mesh: Mesh | None = None
+
+
+class GirderSpec(_Section):
+    """A girder-deck bridge built with OpenSees; keys left out take the defaults of
+    vbident.bridge.fe.GirderModel (the Cypress Bayou span, strain-updated materials)."""
+
+    kind: Literal["girder"]
+    span: PosFloat | None = None
+    girders: Annotated[int, Field(ge=2)] | None = None
+    girder_spacing: PosFloat | None = None
+    overhang: NonNegFloat | None = None
+    deck_thickness: PosFloat | None = None
+    haunch: NonNegFloat | None = None
+    deck_modulus: PosFloat | None = None
+    girder_modulus: PosFloat | None = None
+    diaphragm_modulus: PosFloat | None = None
+    deck_density: PosFloat | None = None
+    girder_density: PosFloat | None = None
+    poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
+    bearing_modulus: PosFloat | None = None
+    bearing_area: PosFloat | None = None
+    bearing_thickness: PosFloat | None = None
+    bearing_shear_modulus: PosFloat | None = None
+    girder_depth: PosFloat | None = None
+    girder_area: PosFloat | None = None
+    girder_inertia: PosFloat | None = None
+    girder_centroid: PosFloat | None = None
+    girder_lateral_inertia: PosFloat | None = None
+    girder_torsion: PosFloat | None = None
+    diaphragm_width: PosFloat | None = None
+    diaphragm_depth: PosFloat | None = None
+    damping_ratio: NonNegFloat | None = None
+    modes: PosInt | None = None
+    mesh: Mesh | None = None
+
+
+BridgeSpec = Annotated[Union[BeamSpec, ModalSpec, SlabSpec, GirderSpec], Field(discriminator="kind")]
 
 
 # ---------------------------------------------------------------------------- vehicles
@@ -240,7 +293,7 @@ class ScenarioSpec(_Section):
 
 
 # ---------------------------------------------------------------------------- errors
-_TAGGED = {"bridge": ("beam", "modal"), "road": ("smooth", "iso8608", "profile")}
+_TAGGED = {"bridge": ("beam", "modal", "slab", "girder"), "road": ("smooth", "iso8608", "profile")}
 
 
 def _loc(loc: tuple) -> str:
@@ -351,6 +404,19 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
 
 
 def _build_bridge(spec, base_dir: Path, source: str):
+    if isinstance(spec, (SlabSpec, GirderSpec)):
+        from vbident.bridge import fe
+        fields = spec.model_dump(exclude={"kind"}, exclude_none=True)
+        if "mesh" in fields:
+            fields["mesh"] = tuple(fields["mesh"])
+        try:
+            if isinstance(spec, SlabSpec):
+                return fe.slab_bridge(fe.SlabModel(**fields))
+            return fe.girder_bridge(fe.GirderModel(**fields))
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: bridge: {exc}") from None
+        except RuntimeError as exc:
+            raise ScenarioError(f"{source}: bridge: the finite-element build failed: {exc}") from None
     if isinstance(spec, BeamSpec):
         damping = tuple(spec.damping_ratio) if isinstance(spec.damping_ratio, list) else spec.damping_ratio
         return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
@@ -453,19 +519,41 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
     return built
 
 
-def load_scenario(path: str | Path) -> BuiltScenario:
-    """Read, validate and build a scenario file."""
-    path = Path(path)
+def _read_toml(path: Path) -> dict:
     source = str(path)
     if path.is_dir():
         raise ScenarioError(f"{source}: is a folder, not a scenario file")
     if not path.is_file():
         raise ScenarioError(f"{source}: the scenario file does not exist")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+
+
+def load_bridge(path: str | Path):
+    """Read a scenario file's ``[bridge]`` table only (validated) and build the bridge."""
+    path = Path(path)
+    data = _read_toml(path)
+    if "bridge" not in data:
+        raise ScenarioError(f"{path}: bridge: missing")
+
+    class _BridgeOnly(_Section):
+        bridge: BridgeSpec
+
+    try:
+        spec = _BridgeOnly.model_validate({"bridge": data["bridge"]})
+    except ValidationError as exc:
+        raise ScenarioError("\n".join(f"{path}: {_format_error(e)}" for e in exc.errors())) from None
+    return _build_bridge(spec.bridge, path.parent, str(path))
+
+
+def load_scenario(path: str | Path) -> BuiltScenario:
+    """Read, validate and build a scenario file."""
+    path = Path(path)
+    source = str(path)
+    data = _read_toml(path)
     spec = validate_scenario(data, source)
     return build_scenario(spec, path.parent, source)

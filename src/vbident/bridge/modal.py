@@ -317,3 +317,45 @@ class ModalBridge:
     def strains_at(self, x, y) -> np.ndarray:
         """Bottom longitudinal strain of each mode at points (tension positive), (points, modes)."""
         return self._evaluate(x, y, "strain")
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
+def _sign_changes(v: np.ndarray, floor: float) -> int:
+    s = np.sign(v[np.abs(v) > floor])
+    return int(np.count_nonzero(s[1:] != s[:-1]))
+
+
+def describe_modes(bridge, samples: tuple[int, int] = (81, 33)) -> list[str]:
+    """A short description of each mode from its vertical shape on the deck: half-waves along
+    x and nodal lines across y -- "1st bending", "2nd bending", "1st torsion",
+    "1st bending, 2 nodal lines across" -- or "in-plane or lateral (little vertical motion)"
+    when the mode's vertical amplitude is under 15 % of the typical mode's."""
+    xs = np.linspace(bridge.x_start, bridge.x_end, samples[0])[1:-1]
+    if bridge.y_range is None:
+        ys = np.array([0.0])
+    else:
+        lo, hi = bridge.y_range
+        ys = np.linspace(lo, hi, samples[1])
+        ys = ys[1:-1] if ys.size > 2 else ys
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    S = bridge.shapes_at(X.ravel(), Y.ravel()).reshape(xs.size, ys.size, bridge.n_modes)
+    amp = np.abs(S).max(axis=(0, 1))
+    typical = np.median(amp)
+    out = []
+    for k in range(bridge.n_modes):
+        if amp[k] < 0.15 * typical or amp[k] == 0:
+            out.append("in-plane or lateral (little vertical motion)")
+            continue
+        i, j = np.unravel_index(np.argmax(np.abs(S[:, :, k])), S.shape[:2])
+        along = _sign_changes(S[:, j, k], 0.05 * amp[k]) + 1
+        across = _sign_changes(S[i, :, k], 0.05 * amp[k])
+        if across == 0:
+            out.append(f"{_ordinal(along)} bending")
+        elif across == 1:
+            out.append(f"{_ordinal(along)} torsion")
+        else:
+            out.append(f"{_ordinal(along)} bending, {across} nodal lines across")
+    return out
