@@ -271,10 +271,10 @@ def test_unknown_top_level_table_suggests(example):
 
 
 def test_unknown_key_without_close_match_lists_allowed(example):
-    example["vehicles"][0]["acceleration"] = 0.0
+    example["vehicles"][0]["wheelbase"] = 4.0
     msg = validation_error(example)
     assert "did you mean" not in msg
-    assert_parts(msg, "vehicles[0]", "unknown key 'acceleration'", "mass, stiffness, damping")
+    assert_parts(msg, "vehicles[0]", "unknown key 'wheelbase'", "mass, stiffness, damping")
 
 
 # ============================================================================= unknown names

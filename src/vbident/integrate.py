@@ -91,7 +91,7 @@ def _solve_small(H, rhs, active, F, work, piv_rhs):
 
 @njit(cache=True, parallel=True)
 def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-                   Sinv, C, K, g, A, kt, ct, Z,
+                   Sinv, C, K, g, pl, axd, A, kt, ct, Z,
                    xi0, xid0, xidd0, u0, v0, a0, F0init,
                    Ps, is_acc, dt, out_every, n_int,
                    resp, forces, ustore, astore, record_states):
@@ -99,6 +99,8 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
     Shapes: omega, zeta (m,); Nc, dNc (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc);
     gidx (B,); Sinv, C, K (B, nv, nv) with Sinv = (M + gamma dt C + beta dt^2 K)^-1; g (B, nv);
+    pl (B, nv) and axd (G, n_int+1, nv): the time-varying vehicle load pl * axd (inertial pitch
+    moment per unit longitudinal acceleration, times that acceleration);
     A (B, nc, nv); kt, ct (B, nc); Z = A Sinv A^T (B, nc, nc); initial state xi0, xid0, xidd0
     (B, m), u0, v0, a0 (B, nv), F0init (B, nc); Ps (S, m) sensor shapes, is_acc (S,) bool.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
@@ -169,7 +171,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 up[r] = u[r] + dt * v[r] + (0.5 - BETA) * dt * dt * a[r]
                 vvp[r] = v[r] + (1.0 - GAMMA) * dt * a[r]
             for r in range(nv):
-                acc = g[b, r]
+                acc = g[b, r] + pl[b, r] * axd[gi, k, r]
                 for c in range(nv):
                     acc -= C[b, r, c] * vvp[c] + K[b, r, c] * up[c]
                 rhs_v[r] = acc
@@ -273,7 +275,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 
 @njit(cache=True, inline="always")
-def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
              xi, xd, u, v, dxi, dxd, du, dv, F, tmp):
     """Right-hand side of the coupled first-order system at geometry index k."""
     m = omega.shape[0]
@@ -301,7 +303,7 @@ def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, 
         dxi[i] = xd[i]
         dxd[i] = p - 2.0 * zeta[i] * omega[i] * xd[i] - omega[i] * omega[i] * xi[i]
     for r in range(nv):
-        acc = g[b, r]
+        acc = g[b, r] + pl[b, r] * axd[gi, k, r]
         for j in range(nc):
             acc += A[b, j, r] * F[j]
         for c in range(nv):
@@ -317,7 +319,7 @@ def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, 
 
 @njit(cache=True, parallel=True)
 def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-               Minv, C, K, g, A, kt, ct,
+               Minv, C, K, g, pl, axd, A, kt, ct,
                xi0, xid0, u0, v0,
                Ps, is_acc, h, out_every, n_int,
                resp, forces, ustore, astore, record_states):
@@ -349,7 +351,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         for n in range(n_int + 1):
             if n % out_every == 0:
                 # outputs at t_n need the accelerations: one right-hand-side evaluation
-                _rk4_rhs(b, gi, 2 * n, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+                _rk4_rhs(b, gi, 2 * n, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                          xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
                 o = n // out_every
                 for s in range(S):
@@ -370,7 +372,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             if n == n_int:
                 break
             k0 = 2 * n
-            _rk4_rhs(b, gi, k0, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+            _rk4_rhs(b, gi, k0, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                      xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
             for i in range(m):
                 ti[0, i] = xi[i] + 0.5 * h * k1[0, i]
@@ -378,7 +380,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             for r in range(nv):
                 tu[0, r] = u[r] + 0.5 * h * q1[0, r]
                 tu[1, r] = v[r] + 0.5 * h * q1[1, r]
-            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                      ti[0], ti[1], tu[0], tu[1], k2[0], k2[1], q2[0], q2[1], F, tmp)
             for i in range(m):
                 ti[0, i] = xi[i] + 0.5 * h * k2[0, i]
@@ -386,7 +388,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             for r in range(nv):
                 tu[0, r] = u[r] + 0.5 * h * q2[0, r]
                 tu[1, r] = v[r] + 0.5 * h * q2[1, r]
-            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+            _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                      ti[0], ti[1], tu[0], tu[1], k3[0], k3[1], q3[0], q3[1], F, tmp)
             for i in range(m):
                 ti[0, i] = xi[i] + h * k3[0, i]
@@ -394,7 +396,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             for r in range(nv):
                 tu[0, r] = u[r] + h * q3[0, r]
                 tu[1, r] = v[r] + h * q3[1, r]
-            _rk4_rhs(b, gi, k0 + 2, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, A, kt, ct,
+            _rk4_rhs(b, gi, k0 + 2, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                      ti[0], ti[1], tu[0], tu[1], k4[0], k4[1], q4[0], q4[1], F, tmp)
             for i in range(m):
                 xi[i] += h / 6.0 * (k1[0, i] + 2.0 * k2[0, i] + 2.0 * k3[0, i] + k4[0, i])

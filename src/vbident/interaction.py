@@ -28,6 +28,7 @@ class StackedVehicles:
 
     M, C, K (B, nv, nv); gravity (B, nv); A (B, nc, nv) contact rows; k, c (B, nc);
     dx, dy (B, nc) wheel offsets from the reference point of the wheel's vehicle;
+    pitch_load (B, nv) load on each DOF per unit longitudinal acceleration of its vehicle;
     wheel_vehicle (nc,) index of the vehicle that owns each wheel; dof_vehicle (nv,) likewise.
     """
 
@@ -40,6 +41,7 @@ class StackedVehicles:
     c: np.ndarray
     dx: np.ndarray
     dy: np.ndarray
+    pitch_load: np.ndarray
     wheel_vehicle: np.ndarray
     dof_vehicle: np.ndarray
 
@@ -58,6 +60,7 @@ def stack_vehicles(mats: list[VehicleMatrices]) -> StackedVehicles:
     c = np.zeros((B, nc))
     dx = np.zeros((B, nc))
     dy = np.zeros((B, nc))
+    pl = np.zeros((B, nv))
     wv = np.zeros(nc, dtype=np.int64)
     dv = np.zeros(nv, dtype=np.int64)
     r0 = w0 = 0
@@ -72,10 +75,12 @@ def stack_vehicles(mats: list[VehicleMatrices]) -> StackedVehicles:
         c[:, w0:w1] = m.c_tyre
         dx[:, w0:w1] = m.dx
         dy[:, w0:w1] = m.dy
+        if m.pitch_load is not None:
+            pl[:, r0:r1] = m.pitch_load
         wv[w0:w1] = i
         dv[r0:r1] = i
         r0, w0 = r1, w1
-    return StackedVehicles(M, C, K, g, A, k, c, dx, dy, wv, dv)
+    return StackedVehicles(M, C, K, g, A, k, c, dx, dy, pl, wv, dv)
 
 
 @dataclass(frozen=True)
@@ -93,28 +98,79 @@ class ContactGeometry:
     x: np.ndarray
 
 
-def contact_geometry(bridge, road, times: np.ndarray, speed: np.ndarray, x0: np.ndarray,
-                     y: np.ndarray) -> ContactGeometry:
+@dataclass(frozen=True)
+class Motion:
+    """Longitudinal motion of a vehicle's reference point.
+
+    Either constant ``acceleration`` from ``speed`` at t = 0 (negative: braking; a vehicle that
+    brakes to a stop stays stopped), or a speed history ``profile`` = (times, speeds) linearly
+    interpolated, whose position is its exact integral. Returns position x(t), speed V(t) and
+    acceleration a(t) = dV/dt.
+    """
+
+    x0: float
+    speed: float
+    acceleration: float = 0.0
+    profile: tuple[np.ndarray, np.ndarray] | None = None
+
+    def at(self, t: np.ndarray):
+        t = np.asarray(t, dtype=float)
+        if self.profile is not None:
+            tp, vp = self.profile
+            if t.size and (t.min() < tp[0] - 1e-12 or t.max() > tp[-1] + 1e-12):
+                raise ValueError(f"the speed profile covers t = {tp[0]:g} .. {tp[-1]:g} s but the "
+                                 f"simulation needs t = {t.min():g} .. {t.max():g} s")
+            slope = np.diff(vp) / np.diff(tp)
+            X = self.x0 + np.concatenate([[0.0], np.cumsum(0.5 * (vp[1:] + vp[:-1]) * np.diff(tp))])
+            k = np.clip(np.searchsorted(tp, t, side="right") - 1, 0, tp.size - 2)
+            tau = t - tp[k]
+            return X[k] + vp[k] * tau + 0.5 * slope[k] * tau**2, vp[k] + slope[k] * tau, slope[k]
+        v0, acc = self.speed, self.acceleration
+        t_stop = -v0 / acc if acc < 0 else np.inf
+        tt = np.minimum(t, t_stop)
+        x = self.x0 + v0 * tt + 0.5 * acc * tt**2
+        moving = t < t_stop
+        return x, np.where(moving, v0 + acc * tt, 0.0), np.where(moving, acc, 0.0)
+
+    def time_to_reach(self, x: float) -> float:
+        """First time the reference point reaches x (inf if it never does)."""
+        d = x - self.x0
+        if d <= 0:
+            return 0.0
+        if self.profile is not None:
+            tp = self.profile[0]
+            fine = np.linspace(tp[0], tp[-1], 20001)
+            xs = self.at(fine)[0]
+            hit = np.flatnonzero(xs >= x)
+            return float(fine[hit[0]]) if hit.size else np.inf
+        v0, acc = self.speed, self.acceleration
+        if acc == 0:
+            return d / v0
+        disc = v0**2 + 2 * acc * d
+        if disc < 0:
+            return np.inf                                # stops before reaching x
+        return float((-v0 + np.sqrt(disc)) / acc)
+
+
+def contact_geometry(bridge, road, X: np.ndarray, V: np.ndarray, y: np.ndarray) -> ContactGeometry:
     """Shapes and road at each wheel for each of G kinematic cases.
 
-    ``speed, x0, y`` are (G, nc): the travel speed, initial position and lateral position of
-    each wheel's contact point (vehicle values plus wheel offsets).
+    ``X, V`` (G, T, nc): position and speed of each wheel's contact point at each time;
+    ``y`` (G, nc): its lateral position.
     """
-    G, nc = speed.shape
-    T = times.size
+    G, T, nc = X.shape
     m = bridge.n_modes
-    X = x0[:, None, :] + speed[:, None, :] * times[None, :, None]          # (G, T, nc)
     Y = np.broadcast_to(y[:, None, :], X.shape)
-    V = np.broadcast_to(speed[:, None, :], X.shape).copy()
     N = bridge.shapes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
     dN = bridge.slopes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
     r = road.elevation(X)
     rdot = road.slope(X) * V
-    return ContactGeometry(np.ascontiguousarray(N), np.ascontiguousarray(dN), V,
+    return ContactGeometry(np.ascontiguousarray(N), np.ascontiguousarray(dN), np.ascontiguousarray(V),
                            np.ascontiguousarray(r), np.ascontiguousarray(rdot), X)
 
 
-def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, r0: np.ndarray):
+def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, r0: np.ndarray,
+                       load0: np.ndarray | None = None):
     """Static equilibrium of bridge and vehicles with every wheel in contact (batched).
 
     With F_j = -k_j (a_j u - N_j xi - r_j) the equilibrium equations
@@ -126,7 +182,8 @@ def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, 
         [Omega^2 + N^T k N    -N^T k A       ] [xi]   [ -N^T k r     ]
         [ -A^T k N            K_v + A^T k A  ] [u ] = [ g + A^T k r  ].
 
-    N0 (B, nc, m), r0 (B, nc). Returns xi (B, m), u (B, nv), F (B, nc).
+    N0 (B, nc, m), r0 (B, nc); ``load0`` (B, nv) an extra vehicle load added to g (the inertial
+    pitch load at t = 0). Returns xi (B, m), u (B, nv), F (B, nc).
     """
     B, nc, m = N0.shape
     nv = veh.M.shape[1]
@@ -140,7 +197,7 @@ def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, 
     Kt[:, m:, m:] = veh.K + np.einsum("bjv,bjw->bvw", veh.A, kA)
     rhs = np.zeros((B, m + nv))
     rhs[:, :m] = -np.einsum("bjm,bj->bm", kN, r0)
-    rhs[:, m:] = veh.gravity + np.einsum("bjv,bj->bv", kA, r0)
+    rhs[:, m:] = veh.gravity + np.einsum("bjv,bj->bv", kA, r0) + (0.0 if load0 is None else load0)
     sol = np.linalg.solve(Kt, rhs[..., None])[..., 0]
     xi, u = sol[:, :m], sol[:, m:]
     F = -veh.k * (np.einsum("bjv,bv->bj", veh.A, u) - np.einsum("bjm,bm->bj", N0, xi) - r0)

@@ -28,6 +28,7 @@ from vbident.bridge import BeamBridge, ModalBridge, read_modal_npz
 from vbident.errors import DataFileError, ScenarioError
 from vbident.road import ISO_N0, ProfileRoad, SmoothRoad, iso8608_road, roughness_of_class
 from vbident.sensors import Sensor
+from vbident.interaction import Motion
 from vbident.simulate import Crossing
 from vbident.vehicles import KINEMATIC_PARAMETERS, MODELS, Vehicle
 
@@ -149,10 +150,21 @@ class VehicleSpec(BaseModel):
     model_config = ConfigDict(extra="allow", frozen=True, strict=True)
 
     model: str
-    speed: PosFloat
+    speed: PosFloat | None = None
     x0: FiniteFloat = 0.0
     y: FiniteFloat = 0.0
     label: str | None = None
+    acceleration: FiniteFloat = 0.0
+    speed_profile: str | None = None
+
+    @model_validator(mode="after")
+    def _speed_or_profile(self):
+        if (self.speed is None) == (self.speed_profile is None):
+            raise ValueError("give exactly one of 'speed' (m/s, with optional 'acceleration') and "
+                             "'speed_profile' (a CSV file with header time,speed)")
+        if self.speed_profile is not None and self.acceleration != 0.0:
+            raise ValueError("'acceleration' goes with 'speed'; a speed_profile already sets the speed")
+        return self
 
     @model_validator(mode="before")
     @classmethod
@@ -166,7 +178,7 @@ class VehicleSpec(BaseModel):
             raise ValueError(f"model: {model!r} is not a vehicle model{_did_you_mean(str(model), MODELS)} "
                              f"(allowed: {', '.join(MODELS)})")
         spec = MODELS[model]
-        common = {"model", "label"} | set(KINEMATIC_PARAMETERS)
+        common = {"model", "label", "speed_profile"} | set(KINEMATIC_PARAMETERS)
         allowed = set(spec.parameters) | common
         errors = []
         for key, value in data.items():
@@ -383,10 +395,26 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
     if problems:
         return problems
     sim = spec.simulation
+    motions = [Motion(v.x0, v.speed, v.acceleration, v.speed_profile) for v in built.vehicles]
     if sim.duration is not None:
         duration = sim.duration
     else:
-        duration = max((x_end - r) / v.speed for r, v in zip(rear, built.vehicles))
+        leave = [m.time_to_reach(x_end - (r - v.x0)) for m, r, v in zip(motions, rear, built.vehicles)]
+        for i, t in enumerate(leave):
+            if not np.isfinite(t):
+                problems.append(f"{src}: vehicles[{i}]: the vehicle stops (or its speed profile ends) before "
+                                "it has left the bridge: give simulation.duration")
+        if problems:
+            return problems
+        duration = max(leave)
+    for i, (m, v) in enumerate(zip(motions, built.vehicles)):
+        if v.speed_profile is not None:
+            tp = v.speed_profile[0]
+            if tp[-1] < duration - 1e-12:
+                problems.append(f"{src}: vehicles[{i}].speed_profile: covers t = {tp[0]:g} .. {tp[-1]:g} s "
+                                f"but the simulation runs to {duration:g} s")
+    if problems:
+        return problems
     steps = duration / sim.dt
     if steps < 2:
         problems.append(f"{src}: simulation.dt: {sim.dt!r} s leaves fewer than 3 samples in the "
@@ -396,7 +424,8 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
                         f"(allowed: at most {MAX_OUTPUT_STEPS:,}); check duration, dt and the vehicles' x0")
     if not problems and isinstance(built.road, ProfileRoad):
         lo = min(rear)
-        hi = max(f + v.speed * duration for f, v in zip(front, built.vehicles))
+        hi = max(f - v.x0 + float(m.at(np.array([duration]))[0][0])
+                 for f, v, m in zip(front, built.vehicles, motions))
         if lo < built.road.x[0] - 1e-9 or hi > built.road.x[-1] + 1e-9:
             problems.append(f"{src}: road.file: the wheels travel over x = {lo:.3f} .. {hi:.3f} m but "
                             f"{spec.road.file!r} covers only x = {built.road.x[0]:.3f} .. {built.road.x[-1]:.3f} m")
@@ -453,6 +482,33 @@ def _build_road(spec, base_dir: Path, source: str):
         raise ScenarioError(f"{source}: road.file: {exc}") from None
 
 
+def read_speed_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A speed history: CSV with header ``time,speed`` (s, m/s), time strictly increasing from
+    t <= 0, speeds >= 0."""
+    if not path.is_file():
+        raise DataFileError(f"speed profile {str(path)!r} does not exist")
+    with open(path, newline="") as fh:
+        header = [h.strip() for h in fh.readline().strip().split(",")]
+    if header != ["time", "speed"]:
+        raise DataFileError(f"speed profile {str(path)!r}: header must be 'time,speed', got {','.join(header)!r}")
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise DataFileError(f"speed profile {str(path)!r}: {exc}") from None
+    if data.shape[1] != 2 or data.shape[0] < 2:
+        raise DataFileError(f"speed profile {str(path)!r}: needs at least 2 rows of time,speed")
+    t, v = data[:, 0], data[:, 1]
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise DataFileError(f"speed profile {str(path)!r}: time and speed must be finite numbers")
+    if np.any(np.diff(t) <= 0):
+        raise DataFileError(f"speed profile {str(path)!r}: column 'time' must be strictly increasing")
+    if np.any(v < 0):
+        raise DataFileError(f"speed profile {str(path)!r}: column 'speed' must be >= 0, got {v.min()!r}")
+    if t[0] > 0:
+        raise DataFileError(f"speed profile {str(path)!r}: must start at time <= 0, starts at {t[0]!r}")
+    return t, v
+
+
 def _check_on_deck(bridge, source: str, key: str, x: float | None, y: float | None) -> list[str]:
     problems = []
     if x is not None and not bridge.x_start <= x <= bridge.x_end:
@@ -472,9 +528,19 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
     problems: list[str] = []
     vehicles = []
     for i, v in enumerate(spec.vehicles):
+        profile = None
+        speed = v.speed
+        if v.speed_profile is not None:
+            try:
+                profile = read_speed_profile(base_dir / v.speed_profile)
+            except DataFileError as exc:
+                problems.append(f"{source}: vehicles[{i}].speed_profile: {exc}")
+                continue
+            speed = float(np.interp(0.0, *profile))
         try:
-            vehicles.append(Vehicle(v.model, v.parameters, speed=v.speed, x0=v.x0, y=v.y,
-                                    label=v.label or f"v{i}"))
+            vehicles.append(Vehicle(v.model, v.parameters, speed=speed, x0=v.x0, y=v.y,
+                                    label=v.label or f"v{i}", acceleration=v.acceleration,
+                                    speed_profile=profile))
         except ValueError as exc:
             problems.append(f"{source}: vehicles[{i}]: {exc}")
             continue

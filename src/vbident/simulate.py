@@ -27,7 +27,7 @@ import numpy as np
 
 from vbident import integrate
 from vbident.bridge.modal import omega_of
-from vbident.interaction import (ContactGeometry, contact_geometry, rk4_stable_step,
+from vbident.interaction import (ContactGeometry, Motion, contact_geometry, rk4_stable_step,
                                  stack_vehicles, static_equilibrium)
 from vbident.road import SmoothRoad
 from vbident.sensors import Sensor, sensor_shapes
@@ -134,8 +134,36 @@ class Crossing:
 
     def default_duration(self) -> float:
         """Time until the rearmost wheel of the last vehicle leaves the bridge."""
-        return max((self.bridge.x_end - v.x0 - v.wheel_offsets()[0].min()) / v.speed
-                   for v in self.vehicles)
+        times = []
+        for i, v in enumerate(self.vehicles):
+            target = self.bridge.x_end - v.wheel_offsets()[0].min()
+            t = Motion(v.x0, v.speed, v.acceleration, v.speed_profile).time_to_reach(target)
+            if not np.isfinite(t):
+                raise ValueError(f"vehicle {i} stops (or its speed profile ends) before it has left the "
+                                 f"bridge: give a duration")
+            times.append(t)
+        return max(times)
+
+    def _kinematics(self, rows: np.ndarray, nc: int, wheel_vehicle: np.ndarray,
+                    dof_vehicle: np.ndarray, t: np.ndarray):
+        """Wheel positions and speeds (G, T, nc), lateral positions (G, nc) and each DOF's
+        vehicle acceleration (G, T, nv) for the G distinct kinematic rows
+        [speed, x0, y, acceleration per vehicle | dx per wheel | dy per wheel]."""
+        G, nv_ = rows.shape[0], len(self.vehicles)
+        X = np.empty((G, t.size, nc))
+        V = np.empty((G, t.size, nc))
+        AX = np.empty((G, t.size, dof_vehicle.size))
+        dx, dy = rows[:, 4 * nv_:4 * nv_ + nc], rows[:, 4 * nv_ + nc:]
+        Y = rows[:, 2:4 * nv_:4][:, wheel_vehicle] + dy
+        for g in range(G):
+            for i, v in enumerate(self.vehicles):
+                sp, x0, _, acc = rows[g, 4 * i:4 * i + 4]
+                x, vel, a = Motion(x0, sp, acc, v.speed_profile).at(t)
+                w = wheel_vehicle == i
+                X[g][:, w] = x[:, None] + dx[g, w]
+                V[g][:, w] = vel[:, None]
+                AX[g][:, dof_vehicle == i] = np.broadcast_to(np.asarray(a, dtype=float), t.shape)[:, None]
+        return X, V, Y, AX
 
     def _batch_params(self, values, names, B):
         """Per vehicle, a dict name -> (B,) array of every parameter."""
@@ -186,36 +214,42 @@ class Crossing:
                         raise ValueError(f"vehicle {i} parameter {n!r} must be > 0")
                 elif n in spec.parameters and np.any(arr < 0):
                     raise ValueError(f"vehicle {i} parameter {n!r} must be >= 0")
+        for i, v in enumerate(self.vehicles):
+            if v.speed_profile is not None and any(int(k[0]) == i and k[1] in ("speed", "acceleration")
+                                                   for k in names):
+                raise ValueError(f"vehicle {i} follows a speed profile: its speed and acceleration "
+                                 "cannot be varied")
         veh = self._vehicle_matrices(per)
         nc = veh.A.shape[1]
         nv = veh.M.shape[1]
 
         # distinct kinematics -> one geometry each
-        wv = veh.wheel_vehicle
-        speed_w = np.stack([per[i]["speed"] for i in wv], axis=1)          # (B, nc)
-        x0_w = np.stack([per[i]["x0"] for i in wv], axis=1) + veh.dx
-        y_w = np.stack([per[i]["y"] for i in wv], axis=1) + veh.dy
-        key = np.concatenate([speed_w, x0_w, y_w], axis=1)
-        uniq, gidx = np.unique(key, axis=0, return_inverse=True)
+        kin = np.concatenate([np.stack([per[i][n] for n in ("speed", "x0", "y", "acceleration")], axis=1)
+                              for i in range(len(self.vehicles))] + [veh.dx, veh.dy], axis=1)
+        uniq, gidx = np.unique(kin, axis=0, return_inverse=True)
         gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
-        gs, gx, gy = uniq[:, :nc], uniq[:, nc:2 * nc], uniq[:, 2 * nc:]
+        wv, dv = veh.wheel_vehicle, veh.dof_vehicle
+
+        def geometry_on(t):
+            X, V, Y, AX = self._kinematics(uniq, nc, wv, dv, t)
+            return contact_geometry(self.bridge, self.road, X, V, Y), np.ascontiguousarray(AX)
 
         substeps = self.substeps
         if self.integrator == "rk4" and substeps is None:
-            coarse = contact_geometry(self.bridge, self.road, self.time, gs, gx, gy)
-            h = rk4_stable_step(self.omega, self.zeta, veh, coarse)
+            h = rk4_stable_step(self.omega, self.zeta, veh, geometry_on(self.time)[0])
             substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
         substeps = substeps or 1
         h = self.dt / substeps
         n_int = (self.n_out - 1) * substeps
         per_step = 2 if self.integrator == "rk4" else 1
         t_geo = np.arange(n_int * per_step + 1) * (h / per_step)
-        geo = contact_geometry(self.bridge, self.road, t_geo, gs, gx, gy)
+        geo, axd = geometry_on(t_geo)
 
         # static equilibrium at t = 0 and the initial accelerations
         N0, dN0 = geo.N[gidx, 0], geo.dN[gidx, 0]
         r0, rd0, V0 = geo.r[gidx, 0], geo.rdot[gidx, 0], geo.V[gidx, 0]
-        xi0, u0, Fs = static_equilibrium(self.omega, veh, N0, r0)
+        load0 = veh.pitch_load * axd[gidx, 0]
+        xi0, u0, Fs = static_equilibrium(self.omega, veh, N0, r0, load0)
         if np.any(Fs < 0):
             b, j = np.argwhere(Fs < 0)[0]
             raise ValueError(f"wheel {self.contact_labels[j]} is not pressed onto the road in static "
@@ -228,7 +262,8 @@ class Crossing:
         v0 = np.zeros_like(u0)
         Minv = np.linalg.inv(veh.M)
         a0 = np.einsum("bvw,bw->bv", Minv,
-                       veh.gravity + np.einsum("bjv,bj->bv", veh.A, F0) - np.einsum("bvw,bw->bv", veh.K, u0))
+                       veh.gravity + load0 + np.einsum("bjv,bj->bv", veh.A, F0)
+                       - np.einsum("bvw,bw->bv", veh.K, u0))
 
         S = len(self.sensors)
         resp = np.zeros((B_, S, self.n_out))
@@ -244,14 +279,16 @@ class Crossing:
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
             integrate.newmark_kernel(
                 self.omega, self.zeta, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
-                c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.A), c(veh.k), c(veh.c), c(Z),
+                c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), axd, c(veh.A), c(veh.k),
+                c(veh.c), c(Z),
                 c(xi0), xid0, c(xidd0), c(u0), v0, c(a0), c(F0),
                 self.Ps, self.is_acc, h, substeps, n_int,
                 resp, forces, ust, ast, record_states)
         else:
             integrate.rk4_kernel(
                 self.omega, self.zeta, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
-                c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.A), c(veh.k), c(veh.c),
+                c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), axd, c(veh.A), c(veh.k),
+                c(veh.c),
                 c(xi0), xid0, c(u0), v0,
                 self.Ps, self.is_acc, h, substeps, n_int,
                 resp, forces, ust, ast, record_states)
@@ -267,10 +304,7 @@ class Crossing:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
         per = self._batch_params(None, None, 1)
         veh = self._vehicle_matrices(per)
-        wv = veh.wheel_vehicle
-        sp = np.array([[per[i]["speed"][0] for i in wv]])
-        x0 = np.array([[per[i]["x0"][0] for i in wv]]) + veh.dx
-        y = np.array([[per[i]["y"][0] for i in wv]]) + veh.dy
-        return contact_geometry(self.bridge, self.road, self.time, sp, x0, y)
-
-
+        kin = np.concatenate([np.stack([per[i][n] for n in ("speed", "x0", "y", "acceleration")], axis=1)
+                              for i in range(len(self.vehicles))] + [veh.dx, veh.dy], axis=1)
+        X, V, Y, _ = self._kinematics(kin, veh.A.shape[1], veh.wheel_vehicle, veh.dof_vehicle, self.time)
+        return contact_geometry(self.bridge, self.road, X, V, Y)

@@ -28,6 +28,7 @@ every matrix gets a leading batch axis, so a whole GA population is assembled at
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -36,7 +37,7 @@ import numpy as np
 GRAVITY = 9.81
 """Acceleration of gravity (m/s^2) used for every gravity load."""
 
-KINEMATIC_PARAMETERS = ("speed", "x0", "y")
+KINEMATIC_PARAMETERS = ("speed", "x0", "y", "acceleration")
 """Parameters of every vehicle that set where it is rather than what it is."""
 
 
@@ -53,6 +54,7 @@ class VehicleMatrices:
     c_tyre: np.ndarray     # (B, nw)
     dx: np.ndarray         # (B, nw)
     dy: np.ndarray         # (B, nw)
+    pitch_load: np.ndarray | None = None   # (B, nd): load per unit longitudinal acceleration
 
     @property
     def n_dof(self) -> int:
@@ -86,18 +88,224 @@ class VehicleModel:
         return float(-self.assemble(one).gravity[0].sum())
 
 
+class _Assembly:
+    """Builds batched vehicle matrices from masses, spring-damper links and wheels.
+
+    A link between two points of the vehicle is given by the row ``b`` (nd,) or (B, nd) such
+    that its elongation is ``b . u``; it adds ``k b b^T`` to K and ``c b b^T`` to C.
+    """
+
+    def __init__(self, B: int, nd: int):
+        self.B, self.nd = B, nd
+        self.M = np.zeros((B, nd, nd))
+        self.C = np.zeros((B, nd, nd))
+        self.K = np.zeros((B, nd, nd))
+        self.g = np.zeros((B, nd))
+        self.pitch_load = np.zeros((B, nd))
+        self.wheels: list[tuple] = []
+
+    def mass(self, dof: int, m: np.ndarray, translational: bool = True) -> None:
+        self.M[:, dof, dof] += m
+        if translational:
+            self.g[:, dof] -= GRAVITY * m
+
+    def link(self, b, k: np.ndarray, c: np.ndarray) -> None:
+        b = np.broadcast_to(np.asarray(b, dtype=float), (self.B, self.nd))
+        bb = b[:, :, None] * b[:, None, :]
+        self.K += k[:, None, None] * bb
+        self.C += c[:, None, None] * bb
+
+    def wheel(self, dof: int, k: np.ndarray, c: np.ndarray, dx, dy) -> None:
+        self.wheels.append((dof, k, c, np.broadcast_to(dx, (self.B,)), np.broadcast_to(dy, (self.B,))))
+
+    def unit(self, dof: int) -> np.ndarray:
+        e = np.zeros(self.nd)
+        e[dof] = 1.0
+        return e
+
+    def body_point(self, d, e=None) -> np.ndarray:
+        """Row giving the vertical displacement of the body point ``d`` ahead of and ``e`` to the
+        left (+y) of the centre of mass: ``z - d theta + e phi`` (DOFs 0, 1, 2 = bounce, pitch,
+        roll; without roll when ``e`` is None)."""
+        r = np.zeros((self.B, self.nd))
+        r[:, 0] = 1.0
+        r[:, 1] = -np.asarray(d, dtype=float)
+        if e is not None:
+            r[:, 2] = np.asarray(e, dtype=float)
+        return r
+
+    def done(self) -> VehicleMatrices:
+        nw = len(self.wheels)
+        A = np.zeros((self.B, nw, self.nd))
+        k = np.zeros((self.B, nw))
+        c = np.zeros((self.B, nw))
+        dx = np.zeros((self.B, nw))
+        dy = np.zeros((self.B, nw))
+        for j, (dof, kj, cj, dxj, dyj) in enumerate(self.wheels):
+            A[:, j, dof] = 1.0
+            k[:, j], c[:, j], dx[:, j], dy[:, j] = kj, cj, dxj, dyj
+        return VehicleMatrices(self.M, self.C, self.K, self.g, A, k, c, dx, dy, self.pitch_load)
+
+
 def _sdof(p: dict[str, np.ndarray]) -> VehicleMatrices:
     """SDOF sprung mass (paper Fig. 1a, Eq. 1-2). DOF: vertical displacement of the mass, up.
 
-    M_v d'' = -M_v g + F,   F = -K_v Delta - C_v Delta'   (Eq. 1-2)
+        M_v d'' = -M_v g + F,   F = -K_v Delta - C_v Delta'   (Eq. 1-2)
+
+    The vehicle's spring and damper take the place of a tyre between the mass and the road.
     """
-    m, k, c = p["mass"], p["stiffness"], p["damping"]
-    B = m.shape[0]
-    zeros = np.zeros((B, 1, 1))
-    return VehicleMatrices(
-        M=m.reshape(B, 1, 1).copy(), C=zeros, K=zeros.copy(), gravity=(-GRAVITY * m).reshape(B, 1),
-        contact=np.ones((B, 1, 1)), k_tyre=k.reshape(B, 1).copy(), c_tyre=c.reshape(B, 1).copy(),
-        dx=np.zeros((B, 1)), dy=np.zeros((B, 1)))
+    a = _Assembly(p["mass"].shape[0], 1)
+    a.mass(0, p["mass"])
+    a.wheel(0, p["stiffness"], p["damping"], 0.0, 0.0)
+    return a.done()
+
+
+def _quarter_car(p: dict[str, np.ndarray]) -> VehicleMatrices:
+    """Quarter car: sprung mass on a suspension spring and damper over an unsprung (wheel) mass
+    on a tyre spring and damper. DOFs (up): 0 sprung mass, 1 unsprung mass.
+
+        m_s z_s'' = -m_s g - k_s (z_s - z_u) - c_s (z_s' - z_u')
+        m_u z_u'' = -m_u g + k_s (z_s - z_u) + c_s (z_s' - z_u') + F_tyre
+    """
+    a = _Assembly(p["sprung_mass"].shape[0], 2)
+    a.mass(0, p["sprung_mass"])
+    a.mass(1, p["unsprung_mass"])
+    a.link(a.unit(0) - a.unit(1), p["k_susp"], p["c_susp"])
+    a.wheel(1, p["k_tyre"], p["c_tyre"], 0.0, 0.0)
+    return a.done()
+
+
+def _half_car(p: dict[str, np.ndarray]) -> VehicleMatrices:
+    """Half car (4 DOF): body bounce z (up, at the centre of mass), body pitch theta (right-hand
+    about +y: positive is nose-down, a point d ahead of the centre of mass moves by -d theta),
+    front axle z_f and rear axle z_r (up). The front axle is ``a_front`` ahead of the centre of
+    mass and is the vehicle's reference point; the rear axle is ``a_rear`` behind it.
+
+        M diag(m_b, I_p, m_f, m_r);  suspension links (z - a_f theta) - z_f and (z + a_r theta) - z_r;
+        tyres under z_f and z_r. Longitudinal acceleration a_x adds the pitch moment
+        -m_b h a_x (h = cg_height above the road; braking pitches nose-down).
+    """
+    B = p["body_mass"].shape[0]
+    a = _Assembly(B, 4)
+    a.mass(0, p["body_mass"])
+    a.mass(1, p["pitch_inertia"], translational=False)
+    a.mass(2, p["axle_mass_front"])
+    a.mass(3, p["axle_mass_rear"])
+    af, ar = p["a_front"], p["a_rear"]
+    a.link(a.body_point(af) - a.unit(2), p["k_susp_front"], p["c_susp_front"])
+    a.link(a.body_point(-ar) - a.unit(3), p["k_susp_rear"], p["c_susp_rear"])
+    a.wheel(2, p["k_tyre_front"], p["c_tyre_front"], 0.0, 0.0)
+    a.wheel(3, p["k_tyre_rear"], p["c_tyre_rear"], -(af + ar), 0.0)
+    a.pitch_load[:, 1] = -p["body_mass"] * p["cg_height"]
+    return a.done()
+
+
+def _truck_3d(p: dict[str, np.ndarray], rear_axles: tuple[float, ...]) -> VehicleMatrices:
+    """Rigid body (bounce z, pitch theta, roll phi) on 2 + 2 len(rear_axles) wheel masses.
+    ``rear_axles`` are offsets of each rear axle from the rear group's centre (+ ahead)."""
+    B = p["body_mass"].shape[0]
+    n_w = 2 + 2 * len(rear_axles)
+    a = _Assembly(B, 3 + n_w)
+    a.mass(0, p["body_mass"])
+    a.mass(1, p["pitch_inertia"], translational=False)
+    a.mass(2, p["roll_inertia"], translational=False)
+    af, ar, e = p["a_front"], p["a_rear"], p["half_track"]
+    mf = p.get("wheel_mass_front", p.get("wheel_mass"))
+    mr = p.get("wheel_mass_rear", p.get("wheel_mass"))
+    axles = [(af, mf, "front")] + [(-ar + s, mr, "rear") for s in rear_axles]
+    dof = 3
+    for d, m_w, end in axles:
+        for side in (1.0, -1.0):                      # left (+y), then right
+            a.mass(dof, m_w)
+            a.link(a.body_point(d, side * e) - a.unit(dof), p[f"k_susp_{end}"], p[f"c_susp_{end}"])
+            a.wheel(dof, p[f"k_tyre_{end}"], p[f"c_tyre_{end}"], d - af, side * e)
+            dof += 1
+    a.pitch_load[:, 1] = -p["body_mass"] * p["cg_height"]
+    return a.done()
+
+
+def _two_axle_3d(p: dict[str, np.ndarray]) -> VehicleMatrices:
+    """The paper's full-scale two-axle vehicle (Fig. 1b, Fig. 4), 7 DOF: body bounce z (up, at
+    the centre of mass), pitch theta (right-hand about +y: nose-down positive; a body point d
+    ahead of the centre of mass moves by -d theta), roll phi (right-hand about +x, the direction
+    of travel: a body point e to the left, +y, moves by +e phi), then the wheel masses front-left,
+    front-right, rear-left, rear-right (up). Each wheel mass hangs from the body point above it
+    on a suspension spring and damper and stands on a tyre spring and damper; the front axle is
+    ``a_front`` ahead of the centre of mass (the vehicle's reference point), the rear axle
+    ``a_rear`` behind it, the wheels ``half_track`` either side of the centre line. All stiffness
+    and damping values are per wheel. Longitudinal acceleration a_x adds the pitch moment
+    -body_mass * cg_height * a_x.
+    """
+    return _truck_3d(p, (0.0,))
+
+
+def _three_axle_3d(p: dict[str, np.ndarray]) -> VehicleMatrices:
+    """Front axle plus a rear tandem (Section 5.2's dump truck without the paper's equivalent
+    axle), 9 DOF: body bounce, pitch, roll as in ``two_axle_3d``, then wheel masses front-left,
+    front-right, tandem-front-left, -right, tandem-rear-left, -right. ``a_rear`` is the distance
+    from the centre of mass to the centre of the tandem, whose axles are ``tandem_spacing``
+    apart; the tandem axles are independent (no load-equalising beam), each with the rear
+    suspension and tyre values per wheel."""
+    s = p["tandem_spacing"]
+    if np.all(s == s[0]):
+        return _truck_3d(p, (s[0] / 2, -s[0] / 2))
+    # the spacing varies across the batch: assemble member by member
+    parts = [_truck_3d({k: v[i:i + 1] for k, v in p.items()}, (s[i] / 2, -s[i] / 2)) for i in range(s.size)]
+    return VehicleMatrices(*[np.concatenate([getattr(q, f.name) for q in parts])
+                             for f in dataclasses.fields(VehicleMatrices)])
+
+
+def _static_axle_split(assemble, params: dict[str, float]) -> np.ndarray:
+    """Static wheel loads (N) of a vehicle standing on rigid level ground."""
+    one = {k: np.array([v], dtype=float) for k, v in params.items()}
+    m = assemble(one)
+    Kt = m.K[0] + np.einsum("j,jv,jw->vw", m.k_tyre[0], m.contact[0], m.contact[0])
+    u = np.linalg.solve(Kt, m.gravity[0])
+    return -m.k_tyre[0] * (m.contact[0] @ u)
+
+
+# The paper's truck (Section 4.6) and field truck (Section 5.2)
+_TRUCK = dict(body_mass=24808.0, pitch_inertia=172160.0, roll_inertia=31496.0, k_susp_front=727812.0,
+              k_susp_rear=1969034.0, c_susp_front=2189.6, c_susp_rear=7181.8, k_tyre_front=1972900.0,
+              k_tyre_rear=4735000.0, c_tyre_front=0.0, c_tyre_rear=0.0, half_track=0.915, cg_height=1.5)
+_WHEELBASE = 6.25
+_FIELD_LOADS = (80.0e3, 95.6e3, 95.6e3)
+
+
+def _paper_truck_geometry() -> tuple[float, float]:
+    """a_front, a_rear such that the static axle loads of the two-axle model are in the ratio
+    80.0 : 191.2 kN (Section 5.2) with a 6.25 m wheelbase. The body's share of the front load
+    is m_b g a_rear / L, the wheels add 2 m_w g: a_rear = (W_f - 2 m_w g) L / (m_b g) with
+    W_f = W 80.0 / 271.2 and W the model's total weight."""
+    m_w = 725.4
+    W = (_TRUCK["body_mass"] + 4 * m_w) * GRAVITY
+    front = W * _FIELD_LOADS[0] / sum(_FIELD_LOADS)
+    a_rear = (front - 2 * m_w * GRAVITY) * _WHEELBASE / (_TRUCK["body_mass"] * GRAVITY)
+    return _WHEELBASE - a_rear, a_rear
+
+
+_A_FRONT, _A_REAR = _paper_truck_geometry()
+
+_TRUCK_PARAMS = {**_TRUCK, "wheel_mass": 725.4, "a_front": _A_FRONT, "a_rear": _A_REAR}
+_TANDEM_PARAMS = {**{k: v for k, v in _TRUCK.items()}, "wheel_mass_front": 725.4, "wheel_mass_rear": 362.7,
+                  "k_susp_rear": _TRUCK["k_susp_rear"] / 2, "c_susp_rear": _TRUCK["c_susp_rear"] / 2,
+                  "k_tyre_rear": _TRUCK["k_tyre_rear"] / 2, "tandem_spacing": 1.2}
+
+
+def _tandem_geometry() -> tuple[float, float]:
+    """a_front, a_rear of the three-axle truck such that the front axle carries 80.0 / 271.2 of
+    the weight with 6.25 m from the front axle to the tandem centre (solved numerically: with
+    independent tandem axles the body's pitch makes the split statically indeterminate)."""
+    from scipy.optimize import brentq
+
+    target = _FIELD_LOADS[0] / sum(_FIELD_LOADS)
+
+    def excess(a_rear):
+        f = _static_axle_split(_three_axle_3d, {**_TANDEM_PARAMS, "a_front": _WHEELBASE - a_rear, "a_rear": a_rear})
+        return f[:2].sum() / f.sum() - target
+
+    a_rear = brentq(excess, 0.5, _WHEELBASE - 0.5, xtol=1e-12)
+    return _WHEELBASE - a_rear, a_rear
 
 
 MODELS: dict[str, VehicleModel] = {
@@ -111,7 +319,54 @@ MODELS: dict[str, VehicleModel] = {
         description="single-degree-of-freedom sprung mass (paper Fig. 1a): mass (kg), "
                     "stiffness (N/m), damping (N s/m)",
     ),
+    "quarter_car": VehicleModel(
+        name="quarter_car",
+        parameters={"sprung_mass": None, "unsprung_mass": None, "k_susp": None, "c_susp": 0.0,
+                    "k_tyre": None, "c_tyre": 0.0},
+        positive=frozenset({"sprung_mass", "unsprung_mass", "k_susp", "k_tyre"}),
+        dofs=("sprung", "unsprung"),
+        wheels=("tyre",),
+        assemble=_quarter_car,
+        description="quarter car: sprung and unsprung mass, suspension and tyre springs and dampers",
+    ),
+    "half_car": VehicleModel(
+        name="half_car",
+        parameters={"body_mass": None, "pitch_inertia": None, "axle_mass_front": None,
+                    "axle_mass_rear": None, "k_susp_front": None, "k_susp_rear": None,
+                    "c_susp_front": 0.0, "c_susp_rear": 0.0, "k_tyre_front": None, "k_tyre_rear": None,
+                    "c_tyre_front": 0.0, "c_tyre_rear": 0.0, "a_front": None, "a_rear": None,
+                    "cg_height": 1.0},
+        positive=frozenset({"body_mass", "pitch_inertia", "axle_mass_front", "axle_mass_rear",
+                            "k_susp_front", "k_susp_rear", "k_tyre_front", "k_tyre_rear", "a_front", "a_rear"}),
+        dofs=("bounce", "pitch", "axle_front", "axle_rear"),
+        wheels=("front", "rear"),
+        assemble=_half_car,
+        description="half car (4 DOF): body bounce and pitch, front and rear axle masses",
+    ),
+    "two_axle_3d": VehicleModel(
+        name="two_axle_3d",
+        parameters=dict(_TRUCK_PARAMS),
+        positive=frozenset({"body_mass", "pitch_inertia", "roll_inertia", "wheel_mass", "k_susp_front",
+                            "k_susp_rear", "k_tyre_front", "k_tyre_rear", "half_track", "a_front", "a_rear"}),
+        dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"),
+        wheels=("fl", "fr", "rl", "rr"),
+        assemble=_two_axle_3d,
+        description="the paper's full-scale two-axle 3D truck (7 DOF; defaults: Section 4.6)",
+    ),
 }
+MODELS["three_axle_3d"] = VehicleModel(
+    name="three_axle_3d",
+    parameters={**_TANDEM_PARAMS, "a_front": 0.0, "a_rear": 0.0},
+    positive=frozenset({"body_mass", "pitch_inertia", "roll_inertia", "wheel_mass_front", "wheel_mass_rear",
+                        "k_susp_front", "k_susp_rear", "k_tyre_front", "k_tyre_rear", "half_track",
+                        "a_front", "a_rear", "tandem_spacing"}),
+    dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_t1l", "wheel_t1r", "wheel_t2l", "wheel_t2r"),
+    wheels=("fl", "fr", "t1l", "t1r", "t2l", "t2r"),
+    assemble=_three_axle_3d,
+    description="three-axle truck: front axle and rear tandem 1.2 m apart (9 DOF; Section 5.2)",
+)
+_TANDEM_A_FRONT, _TANDEM_A_REAR = _tandem_geometry()
+MODELS["three_axle_3d"].parameters.update(a_front=_TANDEM_A_FRONT, a_rear=_TANDEM_A_REAR)
 
 
 def get_model(name: str) -> VehicleModel:
@@ -126,7 +381,9 @@ class Vehicle:
     """One vehicle of a scenario: a model, its physical parameters, and how it travels.
 
     ``x0`` is the position of the reference point (SDOF: the contact point; multi-axle: the front
-    axle) at t = 0; it moves in +x at constant ``speed`` (m/s) along the lateral line ``y``.
+    axle) at t = 0; it moves in +x along the lateral line ``y`` (its centre line) at ``speed``
+    (m/s) with constant ``acceleration`` (m/s^2; negative brakes, to a stop at most), or follows
+    ``speed_profile`` = (times, speeds), in which case ``speed`` is the profile's first speed.
     """
 
     model: str
@@ -135,6 +392,8 @@ class Vehicle:
     x0: float = 0.0
     y: float = 0.0
     label: str = ""
+    acceleration: float = 0.0
+    speed_profile: tuple[np.ndarray, np.ndarray] | None = None
     _model: VehicleModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -158,6 +417,23 @@ class Vehicle:
                 raise ValueError(f"{name} must be {bound}, got {v!r}")
         if not (np.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
+        if not np.isfinite(self.acceleration):
+            raise ValueError(f"acceleration must be finite, got {self.acceleration!r}")
+        if self.speed_profile is not None:
+            t, v = (np.asarray(a, dtype=float) for a in self.speed_profile)
+            if t.ndim != 1 or t.size < 2 or v.shape != t.shape:
+                raise ValueError("speed_profile needs at least 2 (time, speed) pairs")
+            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+                raise ValueError("speed_profile: time and speed must be finite")
+            if np.any(np.diff(t) <= 0):
+                raise ValueError("speed_profile: time must be strictly increasing")
+            if np.any(v < 0):
+                raise ValueError(f"speed_profile: speed must be >= 0, got {v.min()!r}")
+            if t[0] > 0:
+                raise ValueError(f"speed_profile must start at t <= 0, starts at {t[0]!r}")
+            if self.acceleration != 0:
+                raise ValueError("give either acceleration or speed_profile, not both")
+            object.__setattr__(self, "speed_profile", (t, v))
         object.__setattr__(self, "params", full)
 
     @property
@@ -176,6 +452,18 @@ class Vehicle:
 
     def gross_weight(self) -> float:
         return self.spec.gross_weight(self.params)
+
+    def natural_frequencies(self) -> np.ndarray:
+        """Undamped natural frequencies (Hz, ascending) of the vehicle standing on rigid ground:
+        eigenvalues of (K_v + sum_j k_j a_j^T a_j, M_v)."""
+        from scipy.linalg import eigh
+        m = self.matrices()
+        Kt = m.K[0] + np.einsum("j,jv,jw->vw", m.k_tyre[0], m.contact[0], m.contact[0])
+        return np.sqrt(np.abs(eigh(Kt, m.M[0], eigvals_only=True))) / (2 * np.pi)
+
+    def static_wheel_loads(self) -> np.ndarray:
+        """Wheel loads (N, compressive positive) standing still on rigid level ground."""
+        return _static_axle_split(self.spec.assemble, self.params)
 
     def matrices(self) -> VehicleMatrices:
         """The model's matrices for the nominal parameters (a batch of one)."""
