@@ -91,3 +91,19 @@ def moving_mass_on_beam(L, EI, m, n_modes, M, v, t_eval):
     sol = solve_ivp(rhs, (0, t_eval[-1]), np.zeros(2 * n_modes), t_eval=t_eval, method="DOP853",
                     rtol=1e-11, atol=1e-14, max_step=1e-3)
     return (amp * np.sin(kk * L / 2)) @ sol.y[:n_modes]
+
+
+def moving_force_accelerating(x_s, t_eval, L, EI, m, P, x0, v0, a, n_modes=40, zeta=0.0):
+    """Deflection at x_s of a simply supported beam under a downward force P whose position is
+    x0 + v0 t + a t^2 / 2 (solve_ivp on the modal equations)."""
+    kk, w, amp = beam_modes(L, EI, m, n_modes)
+
+    def rhs(t, y):
+        q, qd = y[:n_modes], y[n_modes:]
+        x = x0 + v0 * t + 0.5 * a * t * t
+        N = amp * np.sin(kk * x) if 0 <= x <= L else np.zeros(n_modes)
+        return np.concatenate([qd, -2 * zeta * w * qd - w**2 * q - N * P])
+
+    sol = solve_ivp(rhs, (0, t_eval[-1]), np.zeros(2 * n_modes), t_eval=t_eval, method="DOP853",
+                    rtol=1e-10, atol=1e-14, max_step=5e-4)
+    return (amp * np.sin(kk * x_s)) @ sol.y[:n_modes]

@@ -45,6 +45,7 @@ def simulate(
     noise: Optional[float] = typer.Option(None, "--noise", help="measurement noise level as a fraction of each channel's RMS (0.05 = 5 %); needs --seed"),
     seed: Optional[int] = typer.Option(None, "--seed", help="seed of the noise generator (>= 0)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG file with one panel per sensor"),
+    wheel_forces: bool = typer.Option(False, "--wheel-forces", help="add one column per wheel with its contact force (N, compressive positive): force_<vehicle>.<wheel>"),
 ) -> None:
     """Simulate the scenario's crossing and write the sensor responses to CSV."""
     from vbident.csvfiles import write_responses_csv
@@ -72,7 +73,10 @@ def simulate(
     values = result.responses[0]
     if noise:
         values = add_noise(values, noise, seed)
-    write_responses_csv(output, result.time, result.sensor_names, values)
+    extra = None
+    if wheel_forces:
+        extra = {f"force_{label}": result.contact_forces[0, j] for j, label in enumerate(result.contact_labels)}
+    write_responses_csv(output, result.time, result.sensor_names, values, extra)
     if plot is not None:
         from vbident.plots import plot_responses
         channels = [(s.name, s.kind, values[i]) for i, s in enumerate(built.sensors)]

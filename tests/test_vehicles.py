@@ -1,0 +1,201 @@
+"""Vehicle models: matrices against hand derivations, static splits, crossings against
+closed forms and independent computations, variable speed, roll, lift-off per wheel."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+from tests import reference as ref
+from tests.test_beam_physics import soft_force_vehicle
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, iso8608_road
+from vbident.bridge import fe
+from vbident.vehicles import GRAVITY, MODELS
+
+HALF_CAR = dict(body_mass=10000.0, pitch_inertia=20000.0, axle_mass_front=1000.0, axle_mass_rear=1000.0,
+                k_susp_front=1e6, k_susp_rear=1e6, c_susp_front=1e4, c_susp_rear=1e4,
+                k_tyre_front=1e6, k_tyre_rear=1e6, c_tyre_front=1e4, c_tyre_rear=1e4,
+                a_front=2.0, a_rear=2.0)
+YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
+
+
+def test_quarter_car_frequencies_are_the_two_dof_closed_form():
+    ms, mu, ks, kt = 400.0, 50.0, 2e4, 2e5
+    v = Vehicle("quarter_car", dict(sprung_mass=ms, unsprung_mass=mu, k_susp=ks, k_tyre=kt), speed=10.0)
+    # det([[ks - ms w2, -ks], [-ks, ks + kt - mu w2]]) = 0
+    a, b, c = ms * mu, -(ms * (ks + kt) + mu * ks), ks * kt
+    w2 = np.sort(np.roots([a, b, c]))
+    np.testing.assert_allclose(v.natural_frequencies(), np.sqrt(w2) / (2 * np.pi), rtol=1e-12)
+    np.testing.assert_allclose(v.static_wheel_loads(), [(ms + mu) * GRAVITY], rtol=1e-12)
+
+
+def test_half_car_frequencies_and_matrices():
+    v = Vehicle("half_car", HALF_CAR, speed=20.0)
+    np.testing.assert_allclose(v.natural_frequencies(), [1.551, 2.137, 7.302, 7.499], atol=1e-3)
+    # by hand: symmetric, so bounce and pitch decouple; pitch stiffness k (a_f^2 + a_r^2)
+    m = v.matrices()
+    K = m.K[0]
+    assert K[0, 1] == pytest.approx(0.0, abs=1e-9)                            # symmetric: uncoupled
+    assert K[1, 1] == pytest.approx(1e6 * (2.0**2 + 2.0**2))
+    assert K[0, 0] == pytest.approx(2e6)
+    assert K[1, 2] == pytest.approx(2.0 * 1e6)            # front axle up pitches nose-up (theta < 0)
+    np.testing.assert_allclose(v.static_wheel_loads(), [58860.0, 58860.0], rtol=1e-12)
+
+
+def test_half_car_crossing_matches_the_independent_solution():
+    bridge = BeamBridge(25.0, 3.5e10, 1.3901, 18358.0, modes=10, damping_ratio=0.03)
+    v = Vehicle("half_car", HALF_CAR, speed=20.0, x0=-10.0)
+    for integrator in ("newmark", "rk4"):
+        res = Crossing(bridge, [v], [Sensor("m", "displacement", 12.5)], dt=1e-3, integrator=integrator).simulate()
+        assert res.response("m").min() == pytest.approx(-7.96e-4, rel=2e-3)
+
+
+def test_paper_truck_static_axle_loads():
+    t = Vehicle("two_axle_3d", {}, speed=10.0)
+    p = MODELS["two_axle_3d"].parameters
+    W = (p["body_mass"] + 4 * p["wheel_mass"]) * GRAVITY
+    loads = t.static_wheel_loads()
+    assert loads.sum() == pytest.approx(W, rel=1e-12) == t.gross_weight()
+    assert loads[:2].sum() == pytest.approx(W * 80.0 / 271.2, rel=1e-10)        # Section 5.2's split
+    assert loads[2:].sum() == pytest.approx(W * 191.2 / 271.2, rel=1e-10)
+    assert p["a_front"] + p["a_rear"] == pytest.approx(6.25)
+    assert p["a_front"] == pytest.approx(4.5562, abs=1e-4)
+    # and the coupled solver starts from the same split (on the approach, smooth road)
+    res = Crossing(BeamBridge(**YY, modes=4), [Vehicle("two_axle_3d", {}, speed=10.0, x0=-20.0)],
+                   [Sensor("m", "displacement", 12.5)], dt=1e-3, duration=0.1).simulate()
+    np.testing.assert_allclose(res.contact_forces[0, :, 0], loads, rtol=1e-10)
+
+
+def test_three_axle_truck_static_loads():
+    t = Vehicle("three_axle_3d", {}, speed=10.0)
+    loads = t.static_wheel_loads()
+    axles = loads[0::2] + loads[1::2]
+    assert axles.sum() == pytest.approx(t.gross_weight(), rel=1e-12)
+    assert axles[0] / axles.sum() == pytest.approx(80.0 / 271.2, rel=1e-9)
+    assert axles[1] == pytest.approx(axles[2], rel=2e-3)                       # tandem nearly equal
+    assert t.gross_weight() == pytest.approx(Vehicle("two_axle_3d", {}, speed=10.0).gross_weight())
+    dx, dy = t.wheel_offsets()
+    np.testing.assert_allclose(dx, [0, 0, -5.65, -5.65, -6.85, -6.85], atol=1e-9)
+    np.testing.assert_allclose(dy, [0.915, -0.915] * 3)
+
+
+def _beam_influence(L, EI, a):
+    a = np.minimum(a, L - a)
+    return np.where((a >= 0), a * (3 * L**2 - 4 * a**2) / (48 * EI), 0.0)
+
+
+@pytest.mark.parametrize("model", ["two_axle_3d", "three_axle_3d", "half_car"])
+def test_crawl_speed_beam_is_sum_of_wheel_loads_times_influence_line(model):
+    L, E, I, m = 30.0, 3.5e10, 1.3901, 18358.0
+    bridge = BeamBridge(L, E, I, m, modes=30, damping_ratio=0.05)
+    params = HALF_CAR if model == "half_car" else {}
+    v = Vehicle(model, params, speed=0.5, x0=0.0)
+    res = Crossing(bridge, [v], [Sensor("m", "displacement", L / 2)], dt=0.02, duration=50.0).simulate()
+    dx, _ = v.wheel_offsets()
+    loads = v.static_wheel_loads()
+    xw = res.time[:, None] * 0.5 + dx[None, :]
+    on = (xw >= 0) & (xw <= L)
+    static = -np.sum(np.where(on, loads * _beam_influence(L, E * I, np.clip(xw, 0, L)), 0.0), axis=1)
+    assert np.max(np.abs(res.response("m") - static)) < 0.01 * np.abs(static).max()
+
+
+def test_crawl_speed_slab_is_fe_static_under_the_wheel_loads(tmp_path, monkeypatch):
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    model = fe.SlabModel()
+    slab = fe.slab_bridge(model).with_damping(0.05)
+    t = Vehicle("two_axle_3d", {"half_track": 1.0}, speed=0.5, x0=0.0, y=4.0)    # wheels on node lines
+    T = 9.25 / 0.5                                                             # front axle at 9.25 m
+    loads = t.static_wheel_loads()
+    dx, dy = t.wheel_offsets()
+    wheel_xy = [(9.25 + dx[j], 4.0 + dy[j], loads[j]) for j in range(4)]
+    x, y, w = fe.slab_static_deflection(model, [wheel_xy])
+    nodes = {"S2": (6.0, 2.0), "S5": (6.0, 4.0), "mid": (6.0, 6.0)}
+    sensors = [Sensor(n, "displacement", xs, ys) for n, (xs, ys) in nodes.items()]
+    res = Crossing(slab, [t], sensors, dt=0.02, duration=T).simulate(record_states=False)
+    for n, (xs, ys) in nodes.items():
+        k = np.argmin((x - xs) ** 2 + (y - ys) ** 2)
+        assert res.response(n)[-1] == pytest.approx(w[0, k], rel=0.01), n
+
+
+def test_symmetric_truck_on_the_centre_line_does_not_roll(tmp_path, monkeypatch):
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    slab = fe.slab_bridge(fe.SlabModel(modes=20))
+    s = [Sensor("S5", "displacement", 6.0, 4.0)]
+    roll = {}
+    for y in (4.0, 2.0):
+        t = Vehicle("two_axle_3d", {}, speed=10.0, x0=-2.0, y=y)
+        r = Crossing(slab, [t], s, iso8608_road(64e-6, seed=1), dt=1e-3).simulate()
+        roll[y] = np.abs(r.vehicle_displacements[0, 2]).max()
+        bounce = np.abs(r.vehicle_displacements[0, 0] - r.vehicle_displacements[0, 0, 0]).max()
+    assert roll[4.0] < 1e-9 * bounce                      # no roll on the centre line
+    assert roll[2.0] > 1e-4 * bounce                      # an offset truck rolls
+
+
+def test_moving_force_with_constant_acceleration_against_independent_integration():
+    L, E, I, m, P = 25.0, 2.87e9, 2.9, 2303.0, 5e4
+    bridge = BeamBridge(L, E, I, m, modes=20)
+    for a in (2.0, -3.0):
+        car = soft_force_vehicle(P, 15.0)
+        car = Vehicle("sdof", car.params, speed=15.0, acceleration=a)
+        res = Crossing(bridge, [car], [Sensor("q", "displacement", 8.0)], dt=5e-4, duration=1.2).simulate()
+        x = 15.0 * res.time + 0.5 * a * res.time**2
+        sel = x <= L
+        w_ref = ref.moving_force_accelerating(8.0, res.time[sel], L, E * I, m, P, 0.0, 15.0, a, n_modes=20)
+        w = res.response("q")[sel]
+        assert np.max(np.abs(w - w_ref)) < 3e-3 * np.abs(w_ref).max(), a
+
+
+def test_speed_profile_equals_constant_acceleration_and_braking_stops():
+    bridge = BeamBridge(**YY, modes=8, damping_ratio=0.02)
+    s = [Sensor("q", "displacement", 10.0)]
+    a = Vehicle("half_car", HALF_CAR, speed=20.0, x0=-5.0, acceleration=-4.0)
+    b = Vehicle("half_car", HALF_CAR, speed=20.0, x0=-5.0,
+                speed_profile=(np.array([0.0, 5.0, 10.0]), np.array([20.0, 0.0, 0.0])))
+    ra = Crossing(bridge, [a], s, dt=1e-3, duration=6.0).simulate()
+    rb = Crossing(bridge, [b], s, dt=1e-3, duration=6.0).simulate()
+    np.testing.assert_allclose(ra.responses, rb.responses, rtol=1e-9, atol=1e-15)
+    geo = Crossing(bridge, [a], s, dt=1e-3, duration=6.0).geometry()
+    stop = -5.0 + 20.0**2 / (2 * 4.0)                                         # 45 m
+    assert geo.x[0, -1, 0] == pytest.approx(stop) and geo.V[0, -1, 0] == 0.0
+    with pytest.raises(ValueError, match="stops .* before it has left the bridge"):
+        Crossing(BeamBridge(**{**YY, "length": 60.0}, modes=4), [a], s, dt=1e-3)
+
+
+def test_braking_transfers_load_to_the_front_axle():
+    """Steady braking at a = -2 m/s^2 adds m_b h |a| / L to the front axle (pitch moment
+    -m_b h a, Eq. 18 with V(t))."""
+    h = 1.2
+    v = Vehicle("half_car", {**HALF_CAR, "cg_height": h, "c_susp_front": 4e4, "c_susp_rear": 4e4},
+                speed=30.0, x0=-400.0, acceleration=-2.0)
+    res = Crossing(BeamBridge(**YY, modes=2), [v], [Sensor("q", "displacement", 12.5)], dt=2e-3,
+                   duration=14.0).simulate()
+    F = res.contact_forces[0]
+    late = res.time > 10.0
+    transfer = 10000.0 * h * 2.0 / 4.0
+    assert F[0, late].mean() == pytest.approx(58860.0 + transfer, rel=2e-3)
+    assert F[1, late].mean() == pytest.approx(58860.0 - transfer, rel=2e-3)
+
+
+def test_each_wheel_lifts_off_on_its_own():
+    bridge = BeamBridge(**YY, modes=10, damping_ratio=0.02)
+    light = {**HALF_CAR, "body_mass": 800.0, "pitch_inertia": 900.0, "axle_mass_front": 60.0,
+             "axle_mass_rear": 60.0, "a_front": 1.2, "a_rear": 1.4, "k_tyre_front": 3e5, "k_tyre_rear": 3e5,
+             "c_tyre_front": 100.0, "c_tyre_rear": 100.0, "k_susp_front": 3e4, "k_susp_rear": 3e4,
+             "c_susp_front": 2e3, "c_susp_rear": 2e3}
+    v = Vehicle("half_car", light, speed=35.0, x0=-10.0)
+    res = Crossing(bridge, [v], [Sensor("m", "displacement", 12.5)], iso8608_road(4096e-6, seed=3),
+                   dt=5e-4).simulate()
+    F = res.contact_forces[0]
+    assert F.min() >= 0.0
+    air = F == 0.0
+    assert air[0].any() and air[1].any()
+    assert np.any(air[0] & ~air[1]) and np.any(air[1] & ~air[0])          # independently
+    for j in range(2):
+        assert np.any(air[j, :-1] & (F[j, 1:] > 0))                        # and each lands again
+    # an airborne axle has no tyre force: its acceleration is its suspension force / mass - g
+    a_f = res.vehicle_accelerations[0, 2]
+    u = res.vehicle_displacements[0]
+    v_ = np.gradient(u, res.time, axis=1)
+    m = v.matrices()
+    susp = -(m.K[0, 2] @ u + m.C[0, 2] @ v_)
+    sel = air[0] & np.roll(air[0], 1) & np.roll(air[0], -1)
+    np.testing.assert_allclose(a_f[sel], susp[sel] / 60.0 - GRAVITY, atol=0.5)
