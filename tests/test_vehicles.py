@@ -199,3 +199,71 @@ def test_each_wheel_lifts_off_on_its_own():
     susp = -(m.K[0, 2] @ u + m.C[0, 2] @ v_)
     sel = air[0] & np.roll(air[0], 1) & np.roll(air[0], -1)
     np.testing.assert_allclose(a_f[sel], susp[sel] / 60.0 - GRAVITY, atol=0.5)
+
+
+def test_scenario_with_mixed_models_and_wheel_forces(tmp_path):
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    from vbident.scenario import load_scenario
+    p = tmp_path / "mix.toml"
+    p.write_text("""
+[bridge]
+kind = "beam"
+length = 25.0
+youngs_modulus = 3.5e10
+second_moment = 1.3901
+mass_per_length = 18358.0
+modes = 8
+[[vehicles]]
+model = "two_axle_3d"
+body_mass = 20000.0
+speed = 15.0
+x0 = -2.0
+y = 2.0
+label = "truck"
+[[vehicles]]
+model = "sdof"
+mass = 3000.0
+stiffness = 8e5
+speed = 20.0
+x0 = -30.0
+[[vehicles]]
+model = "quarter_car"
+sprung_mass = 400.0
+unsprung_mass = 50.0
+k_susp = 2e4
+k_tyre = 2e5
+speed = 12.0
+acceleration = 1.0
+x0 = -1.0
+[[sensors]]
+name = "mid"
+kind = "displacement"
+x = 12.5
+[simulation]
+dt = 0.002
+""")
+    built = load_scenario(p)
+    assert [v.model for v in built.vehicles] == ["two_axle_3d", "sdof", "quarter_car"]
+    assert built.vehicles[0].params["body_mass"] == 20000.0
+    assert built.vehicles[0].params["wheel_mass"] == 725.4                       # default kept
+    out = tmp_path / "o.csv"
+    r = CliRunner().invoke(app, ["simulate", str(p), "-o", str(out), "--wheel-forces"])
+    assert r.exit_code == 0, r.output
+    header = out.read_text().splitlines()[0].split(",")
+    assert header == ["time", "mid", "force_truck.fl", "force_truck.fr", "force_truck.rl", "force_truck.rr",
+                      "force_v1.contact", "force_v2.tyre"]
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[0, 2:6], built.vehicles[0].static_wheel_loads(), rtol=1e-9)
+
+
+def test_wheels_must_be_on_the_deck(tmp_path, monkeypatch):
+    from vbident import ScenarioError
+    from vbident.scenario import load_scenario
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    p = tmp_path / "s.toml"
+    p.write_text('[bridge]\nkind="slab"\nmodes=4\nmesh=[8, 4]\n[[vehicles]]\nmodel="two_axle_3d"\nspeed=10.0\n'
+                 'y=7.5\n[[sensors]]\nname="a"\nkind="displacement"\nx=6.0\ny=4.0\n[simulation]\ndt=0.001\n')
+    with pytest.raises(ScenarioError, match=r"vehicles\[0\].y: 8.415 is off the deck .* for wheel 'fl'"):
+        load_scenario(p)
