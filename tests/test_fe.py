@@ -239,3 +239,25 @@ def test_bad_slab_inputs_are_named(tmp_path):
     p.write_text('[bridge]\nkind="slab"\nmodes=4\nmesh=[8, 4]\n' + base.format(y=9.0))
     with pytest.raises(ScenarioError, match=r"vehicles\[0\].y: 9.0 is off the deck \(allowed: 0 <= y <= 8\)"):
         load_scenario(p)
+
+
+def test_modes_command_prints_table_writes_file_and_picture(tmp_path):
+    from importlib import resources
+
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    p = tmp_path / "slab.toml"
+    p.write_text('[bridge]\nkind = "slab"\nyoungs_modulus = 21e9\nmodes = 6\nmesh = [24, 16]\n')
+    out, png = tmp_path / "m.npz", tmp_path / "m.png"
+    r = CliRunner().invoke(app, ["modes", str(p), "-o", str(out), "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    assert "1st bending" in r.output and "1st torsion" in r.output and "2.87" in r.output
+    back = read_modal_npz(out)
+    assert back.n_modes == 6 and back.frequencies_hz[0] == pytest.approx(2.87, abs=0.01)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with resources.as_file(resources.files("vbident") / "examples" / "yang_yau.toml") as yy:
+        r = CliRunner().invoke(app, ["modes", str(yy)])
+    assert r.exit_code == 0 and "4.778" in r.output and "3rd bending" in r.output
+    r = CliRunner().invoke(app, ["modes", str(p), "-o", str(tmp_path / "m.txt")])
+    assert r.exit_code == 2 and "should end in .npz" in r.output
