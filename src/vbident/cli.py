@@ -128,37 +128,171 @@ def modes(
     typer.echo(f"bridge ready in {elapsed:.2f} s")
 
 
-@app.command()
-@_input_errors
-def demo() -> None:
-    """Simulate the Yang & Yau benchmark; print peak deflection and dynamic amplification."""
-    from rich.console import Console
+def _check_out(opt: str, value: Optional[Path], suffix: str) -> None:
+    if value is None:
+        return
+    if value.suffix.lower() != suffix:
+        _fail(f"{opt}: {str(value)!r} should end in {suffix}")
+    if not value.parent.is_dir():
+        _fail(f"{opt}: the folder {str(value.parent)!r} does not exist")
+
+
+def _print_result(result, console) -> None:
     from rich.table import Table
 
+    from vbident.identify import POORLY_IDENTIFIED
+    has_true = any(p.true is not None for p in result.parameters)
+    table = Table(title=f"identified from {', '.join(result.sensors)}: J = {result.objective:.3e}, "
+                        f"{result.evaluations} simulations, {result.elapsed_s:.1f} s")
+    for col in ["vehicle", "parameter"] + (["true"] if has_true else []) + ["identified", "std", "std %"] + \
+            (["error % (Eq. 28)"] if has_true else []):
+        table.add_column(col, justify="left" if col in ("parameter",) else "right")
+    for p in result.parameters:
+        flag = " (poorly identified)" if p.poorly_identified else ""
+        row = [str(p.vehicle), p.name + flag]
+        if has_true:
+            row.append("" if p.true is None else f"{p.true:.6g}")
+        row += [f"{p.value:.6g}", f"{p.std:.3g}", f"{100 * p.relative_std:.3g}"]
+        if has_true:
+            row.append("" if p.error_pct is None else f"{p.error_pct:.3f}")
+        table.add_row(*row)
+    console.print(table)
+    for g in result.gross_weight:
+        line = f"gross vehicle weight {g['label']}: {g['value_N'] / 1e3:.2f} ± {g['std_N'] / 1e3:.2f} kN"
+        if "true_N" in g:
+            line += f" (true {g['true_N'] / 1e3:.2f} kN, error {g['error_pct']:.3f} %)"
+        console.print(line)
+    console.print(f"(std from the residual Jacobian at the optimum; 'poorly identified': std above "
+                  f"{100 * POORLY_IDENTIFIED:.0f} % of the value)")
+
+
+def _run_identification(built, measured_values, settings, console):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from vbident.identify import identify
+    crossing = built.crossing()
+    spec = built.spec.identify
+    total = settings.stages * settings.generations
+    with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(), TimeElapsedColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("global search", total=total)
+
+        def progress(best):
+            bar.update(task, advance=1, description=f"global search, best J = {best:.3e}")
+        result = identify(crossing, spec.parameter_list(), spec.sensors, measured_values, settings, progress)
+    return crossing, result
+
+
+@app.command()
+@_input_errors
+def identify(
+    scenario: Path = typer.Argument(..., help="scenario file (TOML) with an [identify] table"),
+    measured: Path = typer.Option(..., "--measured", help="measured responses (CSV: time plus one column per sensor)"),
+    output: Path = typer.Option(..., "-o", "--output", help="result file (JSON)"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG: measured vs reconstructed responses and convergence"),
+    optimizer: Optional[str] = typer.Option(None, "--optimizer", help="override [identify] optimizer: ga or de"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override [identify] seed"),
+) -> None:
+    """Identify the [identify] parameters from measured responses (paper Section 3)."""
+    import json
+    import warnings
+
+    from rich.console import Console
+
+    from vbident.measured import read_measured_csv
     from vbident.scenario import load_scenario
 
+    _check_out("-o/--output", output, ".json")
+    _check_out("--plot", plot, ".png")
+    if seed is not None and seed < 0:
+        _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
+    if optimizer is not None and optimizer not in ("ga", "de"):
+        _fail(f"--optimizer: {optimizer!r} is not allowed (ga or de)")
+    built = load_scenario(scenario)
+    if built.spec.identify is None:
+        _fail(f"{scenario}: identify: missing (an [identify] table with sensors and parameters)")
+    spec = built.spec.identify
+    try:
+        settings = spec.settings(optimizer=optimizer, seed=seed)
+    except ValueError as exc:
+        _fail(f"{scenario}: identify: {exc}")
+    crossing = built.crossing()
+    kinds = [next(s.kind for s in built.sensors if s.name == n) for n in spec.sensors]
+    console = Console(stderr=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        data = read_measured_csv(measured, spec.sensors, crossing.time, kinds=kinds)
+    for w in caught:
+        typer.echo(f"warning: {w.message}", err=True)
+    crossing, result = _run_identification(built, data.values, settings, console)
+    output.write_text(json.dumps(result.to_dict(), indent=2))
+    _print_result(result, Console())
+    typer.echo(f"wrote {output}")
+    if plot is not None:
+        from vbident.plots import plot_identification
+        values = np.array([[p.value for p in result.parameters]])
+        rec = crossing.simulate(values, names=[(p.vehicle, p.name) for p in result.parameters],
+                                record_states=False)
+        sel = [crossing.sensors.index(next(s for s in crossing.sensors if s.name == n)) for n in spec.sensors]
+        channels = [(n, k, data.values[i], rec.responses[0, sel[i]]) for i, (n, k) in enumerate(zip(spec.sensors, kinds))]
+        plot_identification(plot, crossing.time, channels, result.history.best, title=str(scenario.name))
+        typer.echo(f"wrote {plot}")
+
+
+@app.command()
+@_input_errors
+def sensitivity(
+    scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
+    output: Path = typer.Option(..., "-o", "--output", help="PNG with the responses, nominal and with each parameter raised"),
+    step: float = typer.Option(0.10, "--step", help="relative change of each parameter (0.10 = +10 %)"),
+) -> None:
+    """Responses with each parameter raised by 10 % (the paper's Figs. 5-7)."""
+    from vbident.scenario import load_scenario
+    from vbident.sensitivity import default_parameters, plot_sensitivity
+    from vbident.sensitivity import sensitivity as run_sensitivity
+
+    _check_out("-o/--output", output, ".png")
+    built = load_scenario(scenario)
+    try:
+        result = run_sensitivity(built.crossing(), default_parameters(built), step=step)
+    except ValueError as exc:
+        _fail(f"{scenario}: {exc}")
+    typer.echo(result.table())
+    plot_sensitivity(output, result, title=str(scenario.name))
+    typer.echo(f"wrote {output}")
+
+
+@app.command()
+@_input_errors
+def demo(
+    noise: float = typer.Option(0.05, "--noise", help="measurement noise level (fraction of RMS)"),
+    seed: int = typer.Option(1, "--seed", help="seed of the noise and of the optimiser"),
+) -> None:
+    """The main job end to end: simulate the paper's case, add noise, identify, report."""
+    from rich.console import Console
+
+    from vbident.scenario import load_scenario
+    from vbident.sensors import add_noise
+
+    if not (np.isfinite(noise) and 0 <= noise < 1):
+        _fail(f"--noise: {noise!r} is not allowed (a fraction in [0, 1))")
+    if seed < 0:
+        _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
     t0 = time.perf_counter()
-    with resources.as_file(resources.files("vbident") / "examples" / "yang_yau.toml") as path:
+    console = Console()
+    with resources.as_file(resources.files("vbident") / "examples" / "paper_identify.toml") as path:
         built = load_scenario(path)
-    result = built.crossing().simulate()
-    v = built.vehicles[0]
-    bridge = built.bridge
-    weight = v.gross_weight()
-    static = bridge.static_midspan_deflection(weight)
-    peak = float(-result.response("mid_d").min())
-    acc = float(np.abs(result.vehicle_accelerations[0, 0]).max())
-    table = Table(title="Yang & Yau sprung mass on a 25 m simply supported beam, 100 km/h")
-    table.add_column("quantity")
-    table.add_column("vbident", justify="right")
-    table.add_column("reference", justify="right")
-    table.add_row("peak midspan deflection (m)", f"{peak:.4e}", "2.407e-03")
-    table.add_row("static midspan deflection M g L^3/48EI (m)", f"{static:.4e}", "2.206e-03")
-    table.add_row("dynamic amplification", f"{peak / static:.4f}", "1.091")
-    table.add_row("vehicle peak acceleration (m/s^2)", f"{acc:.4f}", "0.148")
-    f = result.contact_forces[0, 0]
-    table.add_row("contact force range (kN)", f"{f.min() / 1e3:.2f} .. {f.max() / 1e3:.2f}", "55.59 .. 57.26")
-    Console().print(table)
-    typer.echo(f"{len(result.time)} steps of {built.spec.simulation.dt:g} s in {time.perf_counter() - t0:.2f} s")
+    spec = built.spec.identify
+    console.print(f"[bold]vbident demo[/bold]: the paper's SDOF vehicle (M = 5,000 kg, K = 1.0e6 N/m, "
+                  f"C = 500 N s/m) at 10 m/s along route R2 of the 12 m slab bridge (50 modes, "
+                  f"good road), measured at station S5 with {100 * noise:g} % noise (seed {seed}).")
+    truth = built.crossing()
+    clean = truth.simulate()
+    sel = [truth.sensors.index(next(s for s in truth.sensors if s.name == n)) for n in spec.sensors]
+    measured = add_noise(clean.responses[0, sel], noise, seed)
+    crossing, result = _run_identification(built, measured, spec.settings(seed=seed), Console(stderr=True))
+    _print_result(result, console)
+    console.print(f"demo done in {time.perf_counter() - t0:.1f} s")
 
 
 def main() -> None:

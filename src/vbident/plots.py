@@ -69,3 +69,35 @@ def plot_mode_shapes(path: str | Path, bridge, descriptions: list[str], n: int =
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_identification(path: str | Path, time: np.ndarray, channels: list[tuple[str, str, np.ndarray, np.ndarray]],
+                        history: list[float], title: str = "") -> Path:
+    """Measured versus reconstructed responses (the paper's Fig. 13), one panel per channel
+    [(name, kind, measured, reconstructed)], and the convergence history of the objective."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(channels)
+    fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.3 * (n + 1) + 0.4), squeeze=False)
+    for ax, (name, kind, meas, rec) in zip(axes[:n, 0], channels):
+        ax.plot(time, meas, lw=0.9, color="0.55", label="measured")
+        ax.plot(time, rec, lw=1.1, ls="--", color="C3", label="reconstructed")
+        ax.set_ylabel(f"{name}\n[{UNITS.get(kind, '')}]")
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    ax = axes[n, 0]
+    h = np.maximum(np.asarray(history, dtype=float), 1e-300)
+    ax.semilogy(np.arange(1, h.size + 1), h, lw=1.2)
+    ax.set_xlabel("generation / polish iteration")
+    ax.set_ylabel("best objective J")
+    ax.grid(True, alpha=0.3, which="both")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -278,6 +278,7 @@ class IdentifyParameterSpec(_Section):
     upper: FiniteFloat
     initial: FiniteFloat | None = None
     true: FiniteFloat | None = None
+    log: bool | None = None
 
     @model_validator(mode="after")
     def _bounds(self):
@@ -289,10 +290,30 @@ class IdentifyParameterSpec(_Section):
 
 
 class IdentifySpec(_Section):
+    """``[identify]``; settings left out take the defaults of vbident.identify.Settings."""
+
     sensors: list[str] = Field(min_length=1)
-    optimizer: Literal["ga"] = "ga"
-    seed: Annotated[int, Field(ge=0)] = 1
+    optimizer: Literal["ga", "de"] | None = None
+    seed: Annotated[int, Field(ge=0)] | None = None
+    population: Annotated[int, Field(ge=4)] | None = None
+    generations: PosInt | None = None
+    stages: PosInt | None = None
+    stage_tolerance: NonNegFloat | None = None
+    target: NonNegFloat | None = None
+    polish: bool | None = None
+    polish_iterations: PosInt | None = None
+    initial_spread: PosFloat | None = None
     parameters: list[IdentifyParameterSpec] = Field(min_length=1)
+
+    def settings(self, **overrides):
+        from vbident.identify import Settings
+        given = self.model_dump(exclude={"sensors", "parameters"}, exclude_none=True)
+        given.update({k: v for k, v in overrides.items() if v is not None})
+        return Settings(**given)
+
+    def parameter_list(self):
+        from vbident.identify import Parameter
+        return [Parameter(p.vehicle, p.name, p.lower, p.upper, p.initial, p.true, p.log) for p in self.parameters]
 
 
 class ScenarioSpec(_Section):
@@ -576,6 +597,12 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
                     problems.append(f"{source}: identify.parameters[{k}].name: {p.name!r} is not a "
                                     f"parameter of vehicle {p.vehicle}{_did_you_mean(p.name, allowed)} "
                                     f"(allowed: {', '.join(allowed)})")
+    if spec.identify is not None and not problems:
+        try:
+            spec.identify.parameter_list()
+            spec.identify.settings()
+        except ValueError as exc:
+            problems.append(f"{source}: identify: {exc}")
     if problems:
         raise ScenarioError("\n".join(problems))
     built = BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors))

@@ -34,6 +34,8 @@ from vbident.sensors import Sensor, sensor_shapes
 from vbident.vehicles import Vehicle
 
 INTEGRATORS = ("newmark", "rk4")
+GEOMETRY_CACHE = 4
+"""Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,7 @@ class Crossing:
                                     for w in v.spec.wheels)
         self.dof_labels = tuple(f"{v.label or f'v{i}'}.{d}" for i, v in enumerate(self.vehicles)
                                 for d in v.spec.dofs)
+        self._geometry_cache: dict = {}
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -231,8 +234,16 @@ class Crossing:
         wv, dv = veh.wheel_vehicle, veh.dof_vehicle
 
         def geometry_on(t):
-            X, V, Y, AX = self._kinematics(uniq, nc, wv, dv, t)
-            return contact_geometry(self.bridge, self.road, X, V, Y), np.ascontiguousarray(AX)
+            # the geometry depends only on the kinematics: identification calls this again and
+            # again with the same rows, so the last few are kept (bounded: GEOMETRY_CACHE entries)
+            key = (uniq.tobytes(), uniq.shape, t.size, float(t[-1]) if t.size else 0.0)
+            if key not in self._geometry_cache:
+                X, V, Y, AX = self._kinematics(uniq, nc, wv, dv, t)
+                if len(self._geometry_cache) >= GEOMETRY_CACHE:
+                    self._geometry_cache.pop(next(iter(self._geometry_cache)))
+                self._geometry_cache[key] = (contact_geometry(self.bridge, self.road, X, V, Y),
+                                             np.ascontiguousarray(AX))
+            return self._geometry_cache[key]
 
         substeps = self.substeps
         if self.integrator == "rk4" and substeps is None:

@@ -1,0 +1,192 @@
+"""Identification of vehicle parameters from bridge responses (paper Section 3).
+
+>>> result = identify(crossing, parameters, ["S5_d"], measured)        # doctest: +SKIP
+>>> result.table()                                                      # doctest: +SKIP
+
+Steps: a global search (the paper's multi-stage GA, or differential evolution) over the bounded
+parameters in normalised (log where the bounds span decades) coordinates, then a least-squares
+polish on the residual vector, then the uncertainty from the residual Jacobian at the optimum:
+
+    Cov(theta) = s^2 (J^T J)^-1,   s^2 = ||r||^2 / (n - p),
+
+with J the Jacobian of the normalised residuals w.r.t. the physical parameters theta and n the
+number of residuals. This is the Gauss-Newton covariance for independent residuals of equal
+variance -- true for the paper's noise model (Section 4.8: white noise proportional to each
+channel's RMS, so equal in the normalised residuals when all channels have the same level). A
+parameter whose relative standard deviation exceeds ``POORLY_IDENTIFIED`` (10 %) is flagged:
+the data cannot pin it down (the paper's observation on damping, Section 4.8, Figs. 5-7).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from vbident.identify.optimize import OPTIMIZERS, Settings, Trace, global_search, jacobian, polish
+from vbident.identify.problem import IdentificationProblem, Parameter
+
+POORLY_IDENTIFIED = 0.10
+"""Relative standard deviation above which a parameter is flagged as poorly identified."""
+
+__all__ = ["identify", "IdentificationResult", "IdentificationProblem", "Parameter", "Settings",
+           "OPTIMIZERS", "POORLY_IDENTIFIED"]
+
+
+@dataclass(frozen=True)
+class IdentifiedParameter:
+    vehicle: int
+    name: str
+    value: float
+    std: float
+    lower: float
+    upper: float
+    initial: float | None
+    true: float | None
+    log_space: bool
+
+    @property
+    def relative_std(self) -> float:
+        return self.std / abs(self.value) if self.value else np.inf
+
+    @property
+    def error_pct(self) -> float | None:
+        """Identification error of Eq. 28, |P_iden - P_true| / |P_true| x 100 %."""
+        if self.true is None or self.true == 0:
+            return None
+        return abs(self.value - self.true) / abs(self.true) * 100.0
+
+    @property
+    def poorly_identified(self) -> bool:
+        return not self.relative_std <= POORLY_IDENTIFIED
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """Identified parameters with standard deviations, correlation, objective and settings."""
+
+    parameters: tuple[IdentifiedParameter, ...]
+    correlation: np.ndarray
+    objective: float
+    eq27: dict[str, float]
+    evaluations: int
+    elapsed_s: float
+    settings: Settings
+    sensors: tuple[str, ...]
+    gross_weight: tuple[dict, ...]
+    history: Trace = field(repr=False)
+
+    def value(self, vehicle: int, name: str) -> float:
+        for p in self.parameters:
+            if p.vehicle == vehicle and p.name == name:
+                return p.value
+        raise KeyError((vehicle, name))
+
+    def to_dict(self) -> dict:
+        """The JSON layout of DESIGN.md, extended."""
+        params = []
+        for p in self.parameters:
+            d = {"vehicle": p.vehicle, "name": p.name, "value": p.value, "lower": p.lower, "upper": p.upper,
+                 "std": p.std, "relative_std": p.relative_std, "poorly_identified": p.poorly_identified,
+                 "log_space": p.log_space}
+            if p.initial is not None:
+                d["initial"] = p.initial
+            if p.true is not None:
+                d["true"] = p.true
+                d["error_pct"] = p.error_pct
+            params.append(d)
+        return {
+            "parameters": params,
+            "correlation": self.correlation.tolist(),
+            "objective": self.objective,
+            "objective_eq27": self.eq27,
+            "sensors": list(self.sensors),
+            "evaluations": self.evaluations,
+            "elapsed_s": self.elapsed_s,
+            "optimizer": {"name": self.settings.optimizer, **{k: v for k, v in asdict(self.settings).items()
+                                                              if k != "optimizer"}},
+            "gross_vehicle_weight": list(self.gross_weight),
+            "history": {"best_objective": self.history.best, "evaluations": self.history.evaluations,
+                        "phase": self.history.phase},
+        }
+
+
+def _uncertainty(problem: IdentificationProblem, z: np.ndarray):
+    """Standard deviations and correlation of the physical parameters at z."""
+    r, Jz = jacobian(problem, z)
+    dv = np.array([p.dvalue_dz(z[i]) for i, p in enumerate(problem.parameters)])
+    J = Jz / dv[None, :]                                     # d r / d theta
+    n, p = J.shape
+    s2 = float(r @ r) / max(n - p, 1)
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((p, p), np.inf)
+    std = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    return std, np.nan_to_num(corr, nan=0.0), cov
+
+
+def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.ndarray) -> tuple[dict, ...]:
+    """Gross vehicle weight per vehicle (N) with its standard deviation by linear propagation."""
+    crossing = problem.crossing
+    out = []
+    for i, v in enumerate(crossing.vehicles):
+        def weight(vals):
+            params = dict(v.params)
+            for k, (vi, name) in enumerate(problem.names):
+                if vi == i and name in params:
+                    params[name] = vals[k]
+            return v.spec.gross_weight(params)
+        w0 = weight(values)
+        grad = np.zeros(values.size)
+        for k, (vi, name) in enumerate(problem.names):
+            if vi == i and name in v.params:
+                h = 1e-6 * max(abs(values[k]), 1e-12)
+                e = values.copy()
+                e[k] += h
+                grad[k] = (weight(e) - w0) / h
+        var = float(grad @ cov @ grad) if np.all(np.isfinite(cov)) else np.inf
+        entry = {"vehicle": i, "label": v.label or f"v{i}", "value_N": w0, "std_N": float(np.sqrt(max(var, 0.0)))}
+        mine = [k for k, (vi, _) in enumerate(problem.names) if vi == i]
+        if all(problem.parameters[k].true is not None for k in mine):
+            w_true = weight(np.array([p.true if p.true is not None else values[k]
+                                      for k, p in enumerate(problem.parameters)]))
+            entry["true_N"] = w_true
+            entry["error_pct"] = abs(w0 - w_true) / w_true * 100.0
+        out.append(entry)
+    return tuple(out)
+
+
+def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], measured: np.ndarray,
+             settings: Settings | None = None,
+             progress: Callable[[float], None] | None = None) -> IdentificationResult:
+    """Identify ``parameters`` of the crossing's vehicles from ``measured`` (S, T) responses of
+    ``sensors`` on ``crossing.time``. ``progress(best_objective)`` is called every generation.
+    The crossing's nominal vehicles supply every parameter that is not identified."""
+    settings = settings or Settings()
+    t0 = time.perf_counter()
+    problem = IdentificationProblem(crossing, list(parameters), list(sensors), measured)
+    trace = Trace()
+    # the initial population is centred on the initial values (default: the middle of the
+    # (log-)range), as the paper starts from one third of the true values
+    z0 = np.array([p.to_z(p.initial) if p.initial is not None else 0.5 for p in problem.parameters])
+    z, f = global_search(problem, settings, z0, trace, progress)
+    if settings.polish:
+        zp, fp = polish(problem, settings, z, trace)
+        if fp <= f:
+            z, f = zp, fp
+    values = problem.values_of(z)[0]
+    std, corr, cov = _uncertainty(problem, z)
+    eq27 = problem.eq27(values[None, :])
+    identified = tuple(IdentifiedParameter(p.vehicle, p.name, float(values[i]), float(std[i]), p.lower, p.upper,
+                                           p.initial, p.true, bool(p.log))
+                       for i, p in enumerate(problem.parameters))
+    return IdentificationResult(
+        parameters=identified, correlation=corr, objective=float(f),
+        eq27={s: float(e) for s, e in zip(sensors, eq27)}, evaluations=problem.evaluations,
+        elapsed_s=time.perf_counter() - t0, settings=settings, sensors=tuple(sensors),
+        gross_weight=_gross_weights(problem, values, cov), history=trace)

@@ -1,0 +1,151 @@
+"""Optimisers over the normalised parameter space z in [0, 1]^p.
+
+* ``ga`` -- the paper's genetic algorithm (Section 3), through pymoo, with the paper's
+  multi-stage strategy: each stage starts from a population around the previous stage's best
+  and the stages stop when the objective no longer improves (relative gain below
+  ``stage_tolerance``) or reaches ``target``.
+* ``de`` -- differential evolution (pymoo DE/rand/1/bin), same stage logic.
+* ``polish`` -- a local least-squares polish after the global search: scipy's
+  ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
+  the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.
+
+Every population is evaluated in one batched simulation (pymoo ``Problem`` with vectorised
+``_evaluate``). Each run owns ``numpy.random.default_rng(seed)`` and pymoo's ``seed``: the same
+seed gives the same result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+OPTIMIZERS = ("ga", "de")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Optimiser settings; every one is recorded in the result."""
+
+    optimizer: str = "ga"
+    population: int = 40
+    generations: int = 40
+    stages: int = 3
+    stage_tolerance: float = 1e-3
+    target: float = 0.0
+    polish: bool = True
+    polish_iterations: int = 60
+    initial_spread: float = 0.15
+    seed: int = 1
+
+    def __post_init__(self) -> None:
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
+        for name in ("population", "generations", "stages"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.population < 4:
+            raise ValueError(f"population must be >= 4, got {self.population}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+
+
+@dataclass
+class Trace:
+    """Convergence history: best objective after each generation and polish iteration."""
+
+    best: list[float] = field(default_factory=list)
+    evaluations: list[int] = field(default_factory=list)
+    phase: list[str] = field(default_factory=list)
+
+    def add(self, value: float, evaluations: int, phase: str) -> None:
+        self.best.append(float(value))
+        self.evaluations.append(int(evaluations))
+        self.phase.append(phase)
+
+
+def _population_around(rng, centre: np.ndarray, spread: float, n: int) -> np.ndarray:
+    pop = centre[None, :] + spread * rng.standard_normal((n, centre.size))
+    pop[0] = centre
+    return np.clip(pop, 0.0, 1.0)
+
+
+def global_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
+                  progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, float]:
+    """Multi-stage GA or DE from a population around z0; returns (best z, best objective)."""
+    from pymoo.algorithms.soo.nonconvex.de import DE
+    from pymoo.algorithms.soo.nonconvex.ga import GA
+    from pymoo.core.callback import Callback
+    from pymoo.core.problem import Problem
+    from pymoo.optimize import minimize
+
+    class _P(Problem):
+        def __init__(self):
+            super().__init__(n_var=z0.size, n_obj=1, xl=0.0, xu=1.0)
+
+        def _evaluate(self, X, out, *args, **kwargs):
+            out["F"] = problem.objective(problem.values_of(X))
+
+    class _CB(Callback):
+        def notify(self, algorithm):
+            f = float(algorithm.opt.get("F").min())
+            trace.add(f, problem.evaluations, "global")
+            if progress is not None:
+                progress(f)
+
+    rng = np.random.default_rng(settings.seed)
+    best_z, best_f = np.asarray(z0, dtype=float), np.inf
+    spread = settings.initial_spread
+    for stage in range(settings.stages):
+        pop = _population_around(rng, best_z, spread, settings.population)
+        if settings.optimizer == "ga":
+            algorithm = GA(pop_size=settings.population, sampling=pop, eliminate_duplicates=True)
+        else:
+            algorithm = DE(pop_size=settings.population, sampling=pop, variant="DE/rand/1/bin", CR=0.7, F=0.6)
+        res = minimize(_P(), algorithm, ("n_gen", settings.generations), seed=settings.seed + stage,
+                       callback=_CB(), verbose=False)
+        f = float(np.atleast_1d(res.F)[0])
+        gain = (best_f - f) / best_f if np.isfinite(best_f) and best_f > 0 else np.inf
+        if f < best_f:
+            best_z, best_f = np.asarray(res.X, dtype=float).ravel(), f
+        if best_f <= settings.target or gain < settings.stage_tolerance:
+            break
+        spread = max(spread / 3.0, 1e-3)          # the next stage searches closer to the best
+    return best_z, best_f
+
+
+def jacobian(problem, z: np.ndarray, r0: np.ndarray | None = None, h: float = 1e-6):
+    """Forward-difference Jacobian of the residuals w.r.t. z, one batched simulation of the
+    p + 1 points (steps backwards at the upper bound). Returns (r(z), J)."""
+    p = z.size
+    steps = np.where(z + h <= 1.0, h, -h)
+    pts = np.vstack([z, z + np.diag(steps)])
+    R = problem.residuals(problem.values_of(pts))
+    return R[0], (R[1:] - R[0]).T / steps
+
+
+def polish(problem, settings: Settings, z: np.ndarray, trace: Trace) -> tuple[np.ndarray, float]:
+    """Least-squares polish of z (trust-region reflective within [0, 1])."""
+    from scipy.optimize import least_squares
+
+    cache: dict = {}
+
+    def fun(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            r, J = jacobian(problem, x)
+            cache[key] = (r, J)
+            trace.add(float(r @ r), problem.evaluations, "polish")
+        return cache[key][0]
+
+    def jac(x):
+        fun(x)
+        return cache[x.tobytes()][1]
+
+    sol = least_squares(fun, np.clip(z, 0.0, 1.0), jac=jac, bounds=(0.0, 1.0), method="trf",
+                        x_scale="jac", xtol=1e-12, ftol=1e-14, gtol=1e-14,
+                        max_nfev=settings.polish_iterations)
+    f = float(2 * sol.cost)
+    return sol.x, f
