@@ -195,19 +195,23 @@ def test_missing_output_option():
 
 
 # ============================================================================= demo and help
-def test_demo_prints_the_benchmark():
-    result = run("demo")
+def test_demo_identifies_the_papers_vehicle(tmp_path, monkeypatch):
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    result = run("demo", "--noise", "0.05", "--seed", "1")
     assert result.exit_code == 0, (result.stderr, result.exception)
-    row = next(line for line in result.stdout.splitlines() if "peak midspan deflection" in line)
-    value = float(re.findall(r"\d\.\d+e[-+]\d+", row)[0])          # vbident's column comes first
-    assert value == pytest.approx(2.407e-3, abs=2e-6)
-    assert "dynamic amplification" in result.stdout
+    rows = {line.split("│")[2].strip(): line for line in result.stdout.splitlines()
+            if line.count("│") >= 8 and line.split("│")[2].strip() in ("mass", "stiffness", "damping")}
+    assert set(rows) == {"mass", "stiffness", "damping"}, result.stdout
+    for name in ("mass", "stiffness"):                     # M and K within 5 % at 5 % noise
+        error = float(rows[name].split("│")[7])
+        assert error < 5.0, rows[name]
+    assert "gross vehicle weight" in result.stdout
 
 
 @pytest.mark.parametrize("command,expected", [
     ([], ["simulate", "demo"]),
     (["simulate"], ["--output", "--noise", "--seed", "--plot"]),
-    (["demo"], ["Yang & Yau"]),
+    (["demo"], ["--noise", "--seed", "paper"]),
 ])
 def test_help(command, expected):
     result = run(*command, "--help")

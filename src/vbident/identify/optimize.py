@@ -4,7 +4,10 @@
   multi-stage strategy: each stage starts from a population around the previous stage's best
   and the stages stop when the objective no longer improves (relative gain below
   ``stage_tolerance``) or reaches ``target``.
-* ``de`` -- differential evolution (pymoo DE/rand/1/bin), same stage logic.
+* ``de`` -- differential evolution (pymoo DE/rand/1/bin), same stage logic. The default: on
+  the paper's cases both reach round-off accuracy after the polish in the same number of
+  simulations, DE is slightly faster and, without the polish, closer in M and K
+  (benchmarks/bench_identify.py, docs/identification.md).
 * ``polish`` -- a local least-squares polish after the global search: scipy's
   ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
   the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.
@@ -28,7 +31,7 @@ OPTIMIZERS = ("ga", "de")
 class Settings:
     """Optimiser settings; every one is recorded in the result."""
 
-    optimizer: str = "ga"
+    optimizer: str = "de"
     population: int = 40
     generations: int = 40
     stages: int = 3

@@ -1,0 +1,166 @@
+"""Identification (paper Section 3): recovery of known parameters from synthetic data on the
+paper's slab bridge, uncertainty consistent with the actual errors, several vehicles, the
+full-scale truck, reproducibility, and the command line."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vbident import Crossing, Sensor, Vehicle, add_noise, iso8608_road
+from vbident.bridge import fe
+from vbident.identify import Parameter, Settings, identify
+
+SDOF = {"mass": 5000.0, "stiffness": 1.0e6, "damping": 500.0}
+S5 = [Sensor("S5_d", "displacement", 6.0, 4.0), Sensor("S5_a", "acceleration", 6.0, 4.0),
+      Sensor("S5_e", "strain", 6.0, 4.0)]
+
+
+@pytest.fixture(scope="module")
+def slab(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("VBIDENT_CACHE_DIR", str(tmp_path_factory.mktemp("fe-cache")))
+    yield fe.slab_bridge(fe.SlabModel())          # the paper's: 210 GPa, 50 modes
+    mp.undo()
+
+
+def paper_parameters(vehicle: int, true: dict):
+    """Bounds 0.1x-10x of the true values, initial values one third of them (Section 3)."""
+    return [Parameter(vehicle, n, 0.1 * v, 10 * v, initial=v / 3, true=v) for n, v in true.items()]
+
+
+def sdof_crossing(slab, **kw):
+    car = Vehicle("sdof", SDOF, speed=kw.pop("speed", 10.0), y=kw.pop("y", 2.0))
+    return Crossing(slab, [car], S5, iso8608_road(64e-6, seed=1), dt=1e-3, **kw)
+
+
+@pytest.mark.parametrize("channel", ["S5_d", "S5_a", "S5_e"])
+def test_noise_free_sdof_is_recovered_from_each_response(slab, channel):
+    cr = sdof_crossing(slab)
+    k = [s.name for s in S5].index(channel)
+    measured = cr.simulate().responses[0, [k]]
+    res = identify(cr, paper_parameters(0, SDOF), [channel], measured, Settings(seed=1))
+    err = {p.name: p.error_pct for p in res.parameters}
+    assert err["mass"] < 0.1 and err["stiffness"] < 0.1 and err["damping"] < 5.0, err
+    # achieved: round-off level (the data are the model's own): 1e-6 %
+    assert max(err.values()) < 1e-4, err
+    assert res.gross_weight[0]["error_pct"] < 1e-4
+
+
+def test_noisy_sdof_within_5_percent_and_std_consistent_with_errors(slab):
+    cr = sdof_crossing(slab)
+    clean = cr.simulate().responses[0, [0]]                      # S5 displacement, Table 10
+    z, errs, rel_std = [], [], []
+    for seed in range(6):
+        res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], add_noise(clean, 0.05, seed=seed),
+                       Settings(seed=1, stages=2))
+        for p in res.parameters[:2]:                             # mass and stiffness
+            errs.append(p.error_pct)
+            z.append((p.value - p.true) / p.std)
+        rel_std.append([p.relative_std for p in res.parameters])
+    assert max(errs) < 5.0, errs
+    # the standard deviations describe the scatter: RMS of the standardised errors near 1
+    rms_z = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.4 < rms_z < 2.5, (rms_z, z)
+    # damping is the least identifiable (Section 4.8): its relative std dwarfs the mass's
+    rel_std = np.array(rel_std)
+    assert np.all(rel_std[:, 2] > 10 * rel_std[:, 0])
+
+
+def test_two_and_three_vehicles_are_identified_together(slab):
+    sensors = ["S5_d", "S5_a"]
+    # Table 6: two vehicles on R1, 4 m apart; Table 7: two side by side on R1 and R4, a third
+    # 4 m ahead on R1
+    layouts = {
+        "two": [dict(x0=0.0, y=1.0), dict(x0=-4.0, y=1.0)],
+        "three": [dict(x0=-4.0, y=1.0), dict(x0=-4.0, y=6.0), dict(x0=0.0, y=1.0)],
+    }
+    for name, layout in layouts.items():
+        cars = [Vehicle("sdof", SDOF, speed=10.0, **kw) for kw in layout]
+        cr = Crossing(slab, cars, S5, iso8608_road(64e-6, seed=1), dt=1e-3)
+        measured = cr.simulate().responses[0, :2]
+        params = [p for i in range(len(cars)) for p in paper_parameters(i, SDOF)]
+        res = identify(cr, params, sensors, measured, Settings(seed=2, population=60, generations=60))
+        err = np.array([p.error_pct for p in res.parameters]).reshape(len(cars), 3)
+        assert np.all(err[:, :2] < 0.1) and np.all(err[:, 2] < 5.0), (name, err)
+
+
+def test_full_scale_truck_ten_parameters(slab):
+    """Table 8: the full-scale two-axle truck at 10 m/s, responses at S5 (acceleration)."""
+    truck = Vehicle("two_axle_3d", {}, speed=10.0, y=2.0)
+    names = ["body_mass", "pitch_inertia", "roll_inertia", "wheel_mass", "k_susp_front", "k_susp_rear",
+             "c_susp_front", "c_susp_rear", "k_tyre_front", "k_tyre_rear"]
+    cr = Crossing(slab, [truck], S5, iso8608_road(64e-6, seed=1), dt=1e-3)
+    measured = cr.simulate().responses[0, [1]]
+    res = identify(cr, paper_parameters(0, {n: truck.params[n] for n in names}), ["S5_a"], measured,
+                   Settings(optimizer="de", seed=1, population=60, generations=60, stages=3))
+    err = {p.name: p.error_pct for p in res.parameters}
+    assert max(err.values()) < 2.0, err                      # paper: up to 1.43 %
+
+
+def test_same_seed_same_result(slab):
+    cr = sdof_crossing(slab)
+    measured = add_noise(cr.simulate().responses[0, [0]], 0.02, seed=5)
+    a = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(seed=3, polish=False, stages=1))
+    b = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(seed=3, polish=False, stages=1))
+    c = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(seed=4, polish=False, stages=1))
+    assert [p.value for p in a.parameters] == [p.value for p in b.parameters]
+    assert a.history.best == b.history.best
+    assert [p.value for p in a.parameters] != [p.value for p in c.parameters]
+
+
+def test_log_space_rule_and_transform():
+    p = Parameter(0, "mass", 500.0, 50000.0)
+    assert p.log                                             # two decades: log space
+    assert p.to_value(0.5) == pytest.approx(5000.0)          # the geometric middle
+    assert p.to_z(p.to_value(0.3)) == pytest.approx(0.3)
+    q = Parameter(0, "speed", 8.0, 12.0)
+    assert not q.log and q.to_value(0.5) == pytest.approx(10.0)
+    with pytest.raises(ValueError, match="lower < upper"):
+        Parameter(0, "mass", 10.0, 1.0)
+
+
+def _write_identify_scenario(tmp_path, slab_cache):
+    from importlib import resources
+    text = (resources.files("vbident") / "examples" / "paper_identify.toml").read_text()
+    p = tmp_path / "case.toml"
+    p.write_text(text.replace('sensors = ["S5_d", "S5_a", "S5_e"]', 'sensors = ["S5_d", "S5_e"]')
+                 .replace('seed = 1\n\n[[identify.parameters]]', 'seed = 1\nstages = 2\n\n[[identify.parameters]]'))
+    return p
+
+
+def test_identify_command_end_to_end(slab, tmp_path):
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    scen = _write_identify_scenario(tmp_path, slab)
+    meas = tmp_path / "measured.csv"
+    run = CliRunner()
+    r = run.invoke(app, ["simulate", str(scen), "-o", str(meas), "--noise", "0.01", "--seed", "2"])
+    assert r.exit_code == 0, r.output
+    out, png = tmp_path / "result.json", tmp_path / "fit.png"
+    r = run.invoke(app, ["identify", str(scen), "--measured", str(meas), "-o", str(out), "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    assert {"parameters", "objective", "evaluations", "elapsed_s", "optimizer", "gross_vehicle_weight"} <= set(data)
+    assert data["optimizer"]["name"] == "de" and data["optimizer"]["seed"] == 1
+    mass = next(p for p in data["parameters"] if p["name"] == "mass")
+    assert {"vehicle", "value", "lower", "upper", "std", "true", "error_pct"} <= set(mass)
+    assert mass["error_pct"] < 1.0 and mass["std"] > 0
+    assert "error % (Eq. 28)" in r.output and "gross vehicle weight" in r.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a measured file without the channel: exit 2, one message naming the column
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,S5_d\n0,0.0\n0.5,-1e-4\n2,0.0\n")
+    r = run.invoke(app, ["identify", str(scen), "--measured", str(bad), "-o", str(out)])
+    assert r.exit_code == 2 and "S5_e" in r.output and "Traceback" not in r.output
+
+
+def test_sensitivity_command(slab, tmp_path):
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    scen = _write_identify_scenario(tmp_path, slab)
+    r = CliRunner().invoke(app, ["sensitivity", str(scen), "-o", str(tmp_path / "s.png")])
+    assert r.exit_code == 0, r.output
+    assert "damping" in r.output and (tmp_path / "s.png").stat().st_size > 10000
