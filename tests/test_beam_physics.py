@@ -161,7 +161,7 @@ def test_light_vehicle_on_rough_road_lifts_off_and_lands(integrator):
     assert airborne.sum() > 10                                              # it leaves the road
     assert np.any(airborne[:-1] & (F[1:] > 0))                              # and lands again
     # static spring force at the start, plus the damper's share of the road's rate dr/dx V
-    assert F[0] == pytest.approx(300.0 * 9.81 + 300.0 * road.slope(-5.0) * 30.0, rel=1e-9)
+    assert F[0] == pytest.approx(300.0 * 9.81 + 300.0 * road.slope(-5.0) * 30.0, rel=1e-6)
     # while airborne nothing holds the mass up: free fall
     a = res.vehicle_accelerations[0, 0]
     assert np.allclose(a[airborne], -9.81, atol=1e-9 if integrator == "newmark" else 1e-6)

@@ -164,3 +164,22 @@ def test_sensitivity_command(slab, tmp_path):
     r = CliRunner().invoke(app, ["sensitivity", str(scen), "-o", str(tmp_path / "s.png")])
     assert r.exit_code == 0, r.output
     assert "damping" in r.output and (tmp_path / "s.png").stat().st_size > 10000
+
+
+def test_crossing_kinematics_are_identified_with_the_vehicle():
+    """Speed and arrival (x0) identified together with M and K: real crossings seldom come with
+    exact values for them."""
+    from vbident import BeamBridge
+    bridge = BeamBridge(12.0, 2.1e11, 0.018, 5520.0, modes=8, damping_ratio=0.02, bottom_fibre=0.15)
+    car = Vehicle("sdof", SDOF, speed=10.0, x0=-0.6)
+    s = [Sensor("d", "displacement", 6.0), Sensor("e", "strain", 4.0)]
+    cr = Crossing(bridge, [car], s, iso8608_road(64e-6, seed=1), dt=1e-3, duration=1.5)
+    measured = cr.simulate().responses[0]
+    params = paper_parameters(0, {"mass": 5000.0, "stiffness": 1e6}) + [
+        Parameter(0, "speed", 8.0, 12.0, initial=9.0, true=10.0),
+        Parameter(0, "x0", -2.0, 1.0, initial=0.0, true=-0.6)]
+    res = identify(cr, params, ["d", "e"], measured, Settings(seed=1, population=30, generations=30, stages=2))
+    got = {p.name: p for p in res.parameters}
+    assert got["mass"].error_pct < 0.1 and got["stiffness"].error_pct < 0.1
+    assert got["speed"].value == pytest.approx(10.0, abs=1e-4)
+    assert got["x0"].value == pytest.approx(-0.6, abs=1e-4)

@@ -93,3 +93,12 @@ def test_noise_is_level_times_rms_and_seeded():
     np.testing.assert_allclose(rms_noise / rms, 0.05, rtol=0.02)
     with pytest.raises(ValueError, match="noise level must be >= 0"):
         add_noise(clean, -0.1, seed=1)
+
+
+def test_tabulated_road_used_by_the_simulator_matches_the_exact_sum():
+    road = iso8608_road(256e-6, seed=9)
+    x = np.linspace(-25.0, 40.0, 9973)
+    tab = road.tabulated(-25.0, 40.0)
+    assert np.max(np.abs(tab.elevation(x) - road.elevation(x))) < 1e-8 * np.abs(road.elevation(x)).max()
+    assert np.max(np.abs(tab.slope(x) - road.slope(x))) < 1e-5 * np.abs(road.slope(x)).max()
+    assert road.tabulated(-20.0, 30.0) .spline is tab.spline            # cached, reused

@@ -163,6 +163,8 @@ def contact_geometry(bridge, road, X: np.ndarray, V: np.ndarray, y: np.ndarray) 
     Y = np.broadcast_to(y[:, None, :], X.shape)
     N = bridge.shapes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
     dN = bridge.slopes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
+    if hasattr(road, "tabulated") and X.size:
+        road = road.tabulated(float(X.min()), float(X.max()))
     r = road.elevation(X)
     rdot = road.slope(X) * V
     return ContactGeometry(np.ascontiguousarray(N), np.ascontiguousarray(dN), np.ascontiguousarray(V),
