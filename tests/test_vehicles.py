@@ -267,3 +267,31 @@ def test_wheels_must_be_on_the_deck(tmp_path, monkeypatch):
                  'y=7.5\n[[sensors]]\nname="a"\nkind="displacement"\nx=6.0\ny=4.0\n[simulation]\ndt=0.001\n')
     with pytest.raises(ScenarioError, match=r"vehicles\[0\].y: 8.415 is off the deck .* for wheel 'fl'"):
         load_scenario(p)
+
+
+def test_speed_profile_file_in_a_scenario(tmp_path):
+    from vbident import ScenarioError
+    from vbident.scenario import load_scenario
+    (tmp_path / "v.csv").write_text("time,speed\n0,20\n2,12\n4,12\n")
+    base = ('[bridge]\nkind="beam"\nlength=25.0\nyoungs_modulus=2.87e9\nsecond_moment=2.9\nmass_per_length=2303.0\n'
+            'modes=4\n[[vehicles]]\nmodel="sdof"\nmass=5000.0\nstiffness=1e6\n{kin}\n'
+            '[[sensors]]\nname="m"\nkind="displacement"\nx=12.5\n[simulation]\ndt=0.002\n')
+    p = tmp_path / "s.toml"
+    p.write_text(base.format(kin='speed_profile="v.csv"'))
+    built = load_scenario(p)
+    assert built.vehicles[0].speed == 20.0
+    geo = built.crossing().geometry()
+    t_end = built.crossing().time[-1]
+    assert geo.V[0, -1, 0] == pytest.approx(np.interp(t_end, [0, 2, 4], [20, 12, 12]))
+    assert geo.x[0, -1, 0] == pytest.approx(25.0, abs=20.0 * 0.002)        # leaves the bridge
+    p.write_text(base.format(kin='speed=10.0\nspeed_profile="v.csv"'))
+    with pytest.raises(ScenarioError, match="exactly one of 'speed'"):
+        load_scenario(p)
+    (tmp_path / "w.csv").write_text("t,v\n0,1\n1,1\n")
+    p.write_text(base.format(kin='speed_profile="w.csv"'))
+    with pytest.raises(ScenarioError, match=r"vehicles\[0\].speed_profile: speed profile .*header must be 'time,speed'"):
+        load_scenario(p)
+    (tmp_path / "x.csv").write_text("time,speed\n0,20\n0.5,20\n")
+    p.write_text(base.format(kin='speed_profile="x.csv"'))
+    with pytest.raises(ScenarioError, match="speed profile ends"):
+        load_scenario(p)

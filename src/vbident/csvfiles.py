@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vbident.errors import DataFileError
+
 
 def write_responses_csv(path: str | Path, time: np.ndarray, names, values: np.ndarray,
                         extra: dict[str, np.ndarray] | None = None) -> Path:
@@ -19,3 +21,29 @@ def write_responses_csv(path: str | Path, time: np.ndarray, names, values: np.nd
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="",
                fmt="%.10e")
     return path
+
+
+def read_two_columns(path: str | Path, columns: tuple[str, str], what: str, min_rows: int = 2):
+    """Read a two-column numeric CSV with exactly the header ``columns``; the first column must
+    be strictly increasing and every value finite. Returns the two columns; every problem is a
+    DataFileError naming ``what``, the file and the column."""
+    path = Path(path)
+    label = f"{what} {str(path)!r}"
+    if not path.is_file():
+        raise DataFileError(f"{label} does not exist")
+    with open(path, newline="") as fh:
+        header = [h.strip() for h in fh.readline().strip().split(",")]
+    if header != list(columns):
+        raise DataFileError(f"{label}: header must be '{','.join(columns)}', got {','.join(header)!r}")
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise DataFileError(f"{label}: {exc}") from None
+    if data.shape[1] != 2 or data.shape[0] < min_rows:
+        raise DataFileError(f"{label}: needs at least {min_rows} rows of {','.join(columns)}")
+    a, b = data[:, 0], data[:, 1]
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise DataFileError(f"{label}: {columns[0]} and {columns[1]} must be finite numbers")
+    if np.any(np.diff(a) <= 0):
+        raise DataFileError(f"{label}: column {columns[0]!r} must be strictly increasing")
+    return a, b

@@ -194,17 +194,6 @@ class ProfileRoad:
     @classmethod
     def from_csv(cls, path: str | Path) -> "ProfileRoad":
         """Read a CSV with header ``x,elevation`` (m, m)."""
-        path = Path(path)
-        if not path.is_file():
-            raise DataFileError(f"road profile file {str(path)!r} does not exist")
-        with open(path, newline="") as fh:
-            header = [h.strip() for h in fh.readline().strip().split(",")]
-        if header != ["x", "elevation"]:
-            raise DataFileError(f"road profile {str(path)!r}: header must be 'x,elevation', got {','.join(header)!r}")
-        try:
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        except ValueError as exc:
-            raise DataFileError(f"road profile {str(path)!r}: {exc}") from None
-        if data.shape[1] != 2:
-            raise DataFileError(f"road profile {str(path)!r}: expected 2 columns, got {data.shape[1]}")
-        return cls(data[:, 0], data[:, 1], source=f"road profile {str(path)!r}")
+        from vbident.csvfiles import read_two_columns
+        x, z = read_two_columns(path, ("x", "elevation"), "road profile", min_rows=4)
+        return cls(x, z, source=f"road profile {str(path)!r}")

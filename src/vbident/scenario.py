@@ -506,23 +506,8 @@ def _build_road(spec, base_dir: Path, source: str):
 def read_speed_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """A speed history: CSV with header ``time,speed`` (s, m/s), time strictly increasing from
     t <= 0, speeds >= 0."""
-    if not path.is_file():
-        raise DataFileError(f"speed profile {str(path)!r} does not exist")
-    with open(path, newline="") as fh:
-        header = [h.strip() for h in fh.readline().strip().split(",")]
-    if header != ["time", "speed"]:
-        raise DataFileError(f"speed profile {str(path)!r}: header must be 'time,speed', got {','.join(header)!r}")
-    try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise DataFileError(f"speed profile {str(path)!r}: {exc}") from None
-    if data.shape[1] != 2 or data.shape[0] < 2:
-        raise DataFileError(f"speed profile {str(path)!r}: needs at least 2 rows of time,speed")
-    t, v = data[:, 0], data[:, 1]
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-        raise DataFileError(f"speed profile {str(path)!r}: time and speed must be finite numbers")
-    if np.any(np.diff(t) <= 0):
-        raise DataFileError(f"speed profile {str(path)!r}: column 'time' must be strictly increasing")
+    from vbident.csvfiles import read_two_columns
+    t, v = read_two_columns(path, ("time", "speed"), "speed profile")
     if np.any(v < 0):
         raise DataFileError(f"speed profile {str(path)!r}: column 'speed' must be >= 0, got {v.min()!r}")
     if t[0] > 0:
