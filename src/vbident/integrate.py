@@ -43,11 +43,11 @@ GAMMA = 0.5
 
 
 @njit(cache=True, inline="always")
-def _solve_small(H, rhs, active, F, work, piv_rhs):
+def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
     """Solve H[a, a] F[a] = rhs[a] on the active set a by Gaussian elimination with partial
-    pivoting (n_c is a handful); F is zero outside the active set."""
+    pivoting (n_c is a handful); F is zero outside the active set. ``work``, ``piv_rhs`` and
+    ``idx`` are scratch arrays (no allocation in the time loop)."""
     n = H.shape[0]
-    idx = np.empty(n, dtype=np.int64)
     na = 0
     for j in range(n):
         F[j] = 0.0
@@ -140,6 +140,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         work = np.empty((nc, nc))
         piv = np.empty(nc)
         active = np.ones(nc, dtype=np.bool_)
+        idx = np.empty(nc, dtype=np.int64)
         af = np.empty(nv)
         # ---- record t = 0
         for s in range(S):
@@ -212,7 +213,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             for j in range(nc):
                 active[j] = True
             for _it in range(2 * nc + 2):
-                _solve_small(H, f0, active, F, work, piv)
+                _solve_small(H, f0, active, F, work, piv, idx)
                 changed = False
                 for j in range(nc):
                     if active[j] and F[j] < 0.0:
