@@ -31,6 +31,12 @@ Two integrators, both compiled with numba and parallel over the batch:
 
 Both write outputs every ``out_every`` internal steps, so the output sample interval is the
 scenario's ``dt`` whatever the internal step.
+
+The Newmark kernel is compiled with the fast-math flags ``reassoc``, ``contract`` and ``arcp``
+only (so its dot products over modes vectorise; no assumption that values are finite): about
+20 % faster at 50 modes, same result to round-off, and still deterministic.
+``vbident.integrate_reference`` holds the same two integrators in plain numpy, the readable
+reference the kernels are tested against.
 """
 
 from __future__ import annotations
@@ -89,7 +95,7 @@ def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
         F[idx[r]] = piv_rhs[r]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                    Sinv, C, K, g, pl, axd, A, kt, ct, Z,
                    xi0, xid0, xidd0, u0, v0, a0, F0init,

@@ -1,0 +1,165 @@
+"""The compiled kernels of vbident.integrate against the plain-numpy reference of
+vbident.integrate_reference, to round-off, on exactly the same prepared inputs.
+
+``Crossing.simulate`` prepares every array the kernels take (geometry, vehicle matrices, the
+static equilibrium at t = 0, ...). The tests wrap the kernel it calls so that the wrapper keeps
+a copy of the arguments and calls through; the reference then runs on the recorded arguments
+with fresh (NaN-filled) output arrays, and its outputs are compared with the kernel's."""
+
+import numpy as np
+import pytest
+
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, iso8608_road
+from vbident.bridge import fe
+from vbident.integrate_reference import _contact_forces, newmark_reference, rk4_reference
+
+RTOL = 1e-10
+"""Agreement required, relative to the largest magnitude of each output channel."""
+
+REFERENCES = {"newmark": ("newmark_kernel", newmark_reference), "rk4": ("rk4_kernel", rk4_reference)}
+YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
+LIGHT_HALF_CAR = dict(body_mass=800.0, pitch_inertia=900.0, axle_mass_front=60.0, axle_mass_rear=60.0,
+                      k_susp_front=3e4, k_susp_rear=3e4, c_susp_front=2e3, c_susp_rear=2e3,
+                      k_tyre_front=3e5, k_tyre_rear=3e5, c_tyre_front=100.0, c_tyre_rear=100.0,
+                      a_front=1.2, a_rear=1.4)
+
+
+@pytest.fixture
+def calls(monkeypatch):
+    """Replace both kernels by wrappers that record (copies of) their arguments and call through."""
+    recorded = {}
+    for kernel in ("newmark_kernel", "rk4_kernel"):
+        compiled = getattr(integrate, kernel)
+
+        def recording(*args, _compiled=compiled, _kernel=kernel):
+            assert _kernel not in recorded, "one kernel call per simulation expected"
+            recorded[_kernel] = tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in args)
+            _compiled(*args)
+
+        monkeypatch.setattr(integrate, kernel, recording)
+    return recorded
+
+
+def channel_scale(x):
+    """Largest magnitude of each channel (axis 1: sensor, wheel or DOF) of a (B, n, T) output."""
+    return np.abs(x).max(axis=(0, 2))
+
+
+def max_relative_difference(a, b):
+    """max |a - b| per channel over the channel's largest |b|, the worst channel."""
+    scale = channel_scale(b)
+    diff = np.abs(a - b).max(axis=(0, 2))
+    return float(np.max(np.where(scale > 0, diff / np.where(scale > 0, scale, 1.0), diff)))
+
+
+def simulate_both(calls, crossing, values=None, names=None, record_states=True):
+    """Simulate with the kernel (recording its inputs), then run the reference on those inputs.
+    Returns (kernel outputs, reference outputs, recorded arguments); outputs are
+    [responses, forces, vehicle displacements, vehicle accelerations]."""
+    res = crossing.simulate(values, names=names, record_states=record_states)
+    kernel, reference = REFERENCES[crossing.integrator]
+    args = calls.pop(kernel)
+    fresh = [np.full_like(a, np.nan) for a in args[-5:-1]]
+    reference(*args[:-5], *fresh, args[-1])
+    if record_states:
+        ours = [res.responses, res.contact_forces, res.vehicle_displacements, res.vehicle_accelerations]
+    else:
+        ours, fresh = [res.responses, res.contact_forces], fresh[:2]
+    for name, r in zip(("responses", "forces", "displacements", "accelerations"), fresh):
+        assert not np.isnan(r).any(), f"the reference left {name} unwritten"
+    return ours, fresh, args
+
+
+def assert_agree(ours, ref):
+    for name, a, b in zip(("responses", "forces", "displacements", "accelerations"), ours, ref):
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(a, b, rtol=RTOL, atol=0.0 + RTOL * channel_scale(b)[None, :, None],
+                                   err_msg=name)
+        assert max_relative_difference(a, b) < RTOL, name
+
+
+def sdof_crossing(integrator):
+    bridge = BeamBridge(**YY, modes=10, damping_ratio=0.02)
+    car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=27.78)
+    sensors = [Sensor("mid", "displacement", 12.5), Sensor("acc", "acceleration", 9.0)]
+    # three parameter sets, two speeds: two distinct geometries shared through gidx
+    values = np.array([[5750.0, 27.78], [4000.0, 27.78], [7000.0, 20.0]])
+    return Crossing(bridge, [car], sensors, dt=1e-3, integrator=integrator), values, [(0, "mass"), (0, "speed")]
+
+
+def lift_off_crossing(integrator):
+    bridge = BeamBridge(**YY, modes=10, damping_ratio=0.02)
+    v = Vehicle("half_car", LIGHT_HALF_CAR, speed=35.0, x0=-10.0)
+    road = iso8608_road(4096e-6, seed=3)                                     # class E
+    crossing = Crossing(bridge, [v], [Sensor("m", "displacement", 12.5)], road, dt=5e-4,
+                        integrator=integrator)
+    return crossing, np.array([[800.0], [1000.0]]), [(0, "body_mass")]
+
+
+# ============================================================================ Newmark
+@pytest.mark.parametrize("record_states", [True, False])
+def test_newmark_sdof_on_a_beam(calls, record_states):
+    crossing, values, names = sdof_crossing("newmark")
+    ours, ref, args = simulate_both(calls, crossing, values, names, record_states)
+    assert np.unique(args[7]).size == 2                                      # gidx: two geometries
+    assert_agree(ours, ref)
+
+
+def test_newmark_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, monkeypatch):
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    slab = fe.slab_bridge(fe.SlabModel(modes=8, mesh=(12, 8))).with_damping(0.02)
+    assert slab.quads is not None
+    truck = Vehicle("two_axle_3d", {}, speed=15.0, x0=-3.0, y=3.0, acceleration=-3.0)
+    sensors = [Sensor("S5", "displacement", 6.0, 4.0), Sensor("A", "acceleration", 4.0, 2.0)]
+    crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3)
+    values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
+    ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
+    pl, axd, gidx = args[12], args[13], args[7]
+    pitch = pl[:, None, :] * axd[gidx]                                      # the inertial pitch load
+    assert np.abs(pitch).max() > 1e4                                        # N m: it is exercised
+    assert np.abs(args[5]).max() > 0                                        # and the road is rough
+    assert_agree(ours, ref)
+
+
+def test_newmark_light_vehicle_lifting_off(calls):
+    crossing, values, names = lift_off_crossing("newmark")
+    ours, ref, _ = simulate_both(calls, crossing, values, names)
+    assert_agree(ours, ref)
+    Fk, Fr = ours[1], ref[1]
+    for F in (Fk, Fr):
+        air = F == 0.0                                                       # exactly zero
+        assert F.min() >= 0.0
+        assert air.any(axis=2).all()                                         # every wheel of every member
+        assert np.any(air[:, :, :-1] & (F[:, :, 1:] > 0))                    # and it lands again
+    # the airborne stretches are the same, but for forces at round-off level
+    tiny = RTOL * channel_scale(Fr)[None, :, None]
+    assert np.all(((Fk == 0) == (Fr == 0)) | (np.maximum(Fk, Fr) <= tiny))
+
+
+# ============================================================================ RK4
+def test_rk4_sdof_on_a_beam(calls):
+    crossing, values, names = sdof_crossing("rk4")
+    ours, ref, _ = simulate_both(calls, crossing, values, names)
+    assert_agree(ours, ref)
+
+
+def test_rk4_light_vehicle_lifting_off(calls):
+    """The clamped forces of RK4 (F := max(F, 0) in the right-hand side) agree too."""
+    crossing, values, names = lift_off_crossing("rk4")
+    ours, ref, _ = simulate_both(calls, crossing, values, names)
+    assert_agree(ours, ref)
+    assert (ref[1] == 0.0).any(axis=2).all() and (ours[1] == 0.0).any(axis=2).all()
+
+
+# ============================================================================ the active set itself
+def test_reference_active_set_releases_and_solves_the_rest():
+    """Two wheels, the second pulled off by the first: released with F = 0 exactly, the first
+    then carries F0_1 / H_11; a wheel whose trial force is compressive comes back."""
+    H = np.array([[[2.0, 0.5], [3.0, 1.0]]])
+    F0 = np.array([[4.0, 1.0]])                  # full solve: F = (4, -11): the second is tensile
+    F = _contact_forces(H, F0)
+    assert F[0, 1] == 0.0 and F[0, 0] == pytest.approx(2.0)
+    # independent members in one batch: one in full contact, one fully airborne
+    H2 = np.stack([np.eye(2) * 2.0, np.eye(2)])
+    F2 = _contact_forces(H2, np.array([[2.0, 4.0], [-1.0, -3.0]]))
+    np.testing.assert_array_equal(F2, [[1.0, 2.0], [0.0, 0.0]])
