@@ -264,6 +264,25 @@ def sensitivity(
 
 @app.command()
 @_input_errors
+def reproduce(
+    quick: bool = typer.Option(False, "--quick", help="a reduced set of cases (a few minutes)"),
+    out: Path = typer.Option(Path("reproduction"), "--out", help="folder for results.json, report.md and the plots"),
+    field: bool = typer.Option(True, "--field/--no-field", help="include the synthetic field study (Table 11)"),
+) -> None:
+    """Re-run the paper's case studies (Tables 2-10, Figs. 5-7) and a field study after Section 5."""
+    from rich.console import Console
+
+    from vbident.studies import reproduce as run
+    if out.exists() and not out.is_dir():
+        _fail(f"--out: {str(out)!r} exists and is not a folder")
+    console = Console(stderr=True)
+    result = run(out, quick=quick, field=field, progress=lambda msg: console.print(f"running {msg}"))
+    typer.echo(f"wrote {out / 'results.json'}, {out / 'report.md'} and plots ({len(result['rows'])} rows, "
+               f"{result['elapsed_s']:.0f} s)")
+
+
+@app.command()
+@_input_errors
 def demo(
     noise: float = typer.Option(0.05, "--noise", help="measurement noise level (fraction of RMS)"),
     seed: int = typer.Option(1, "--seed", help="seed of the noise and of the optimiser"),

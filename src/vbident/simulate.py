@@ -190,12 +190,15 @@ class Crossing:
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, values=None, *, names: Sequence[tuple[int, str]] | None = None,
-                 record_states: bool = True) -> SimulationResult:
+                 record_states: bool = True, strict: bool = True) -> SimulationResult:
         """Simulate a batch.
 
         ``values`` (B, P) gives, for each batch member, the parameters named in ``names``
         (``[(vehicle index, parameter name), ...]``); the others keep their nominal values.
         With ``values=None`` the nominal vehicles are simulated (a batch of one).
+        A member whose static equilibrium has a wheel pulled off the road (possible for a
+        statically indeterminate tandem with extreme parameters) is an error; with
+        ``strict=False`` its responses are NaN instead (an optimiser then discards it).
         """
         if values is None:
             names = ()
@@ -261,7 +264,8 @@ class Crossing:
         r0, rd0, V0 = geo.r[gidx, 0], geo.rdot[gidx, 0], geo.V[gidx, 0]
         load0 = veh.pitch_load * axd[gidx, 0]
         xi0, u0, Fs = static_equilibrium(self.omega, veh, N0, r0, load0)
-        if np.any(Fs < 0):
+        invalid = np.any(Fs < 0, axis=1)
+        if np.any(invalid) and strict:
             b, j = np.argwhere(Fs < 0)[0]
             raise ValueError(f"wheel {self.contact_labels[j]} is not pressed onto the road in static "
                              f"equilibrium (force {Fs[b, j]:.4g} N): check the vehicle's parameters")
@@ -303,6 +307,9 @@ class Crossing:
                 c(xi0), xid0, c(u0), v0,
                 self.Ps, self.is_acc, h, substeps, n_int,
                 resp, forces, ust, ast, record_states)
+        if np.any(invalid):
+            resp[invalid] = np.nan
+            forces[invalid] = np.nan
         return SimulationResult(
             time=self.time, sensor_names=tuple(s.name for s in self.sensors), responses=resp,
             contact_labels=self.contact_labels, contact_forces=forces, dof_labels=self.dof_labels,

@@ -130,7 +130,7 @@ class IdentificationProblem:
         """Simulated responses (B, S, T) of the identification's sensors."""
         values = np.atleast_2d(values)
         self.evaluations += values.shape[0]
-        res = self.crossing.simulate(values, names=self.names, record_states=False)
+        res = self.crossing.simulate(values, names=self.names, record_states=False, strict=False)
         return res.responses[:, self._sel, :]
 
     def residuals(self, values: np.ndarray) -> np.ndarray:
