@@ -1,0 +1,1 @@
+"""Traffic monitoring at scale: many recorded crossings ("events") identified in bulk."""
