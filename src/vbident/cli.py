@@ -264,6 +264,35 @@ def sensitivity(
 
 @app.command()
 @_input_errors
+def monitor(
+    events_dir: Path = typer.Argument(..., help="folder of event files (*.json, docs/events.md)"),
+    scenario: Path = typer.Option(..., "--scenario", help="bridge scenario (TOML) with [[vehicles]] template and [identify]"),
+    db: Path = typer.Option(Path("results.sqlite"), "--db", help="SQLite results store (created; resumable)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of an existing Dask scheduler (default: a local cluster)"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="local worker processes (default: one per core)"),
+) -> None:
+    """Identify every crossing in EVENTS_DIR into the results store (resumable, each event once)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from vbident.monitor.run import monitor as run_monitor
+    if not events_dir.is_dir():
+        _fail(f"EVENTS_DIR: {str(events_dir)!r} is not a folder")
+    if workers is not None and workers < 1:
+        _fail(f"--workers: {workers} is not allowed (>= 1)")
+    if not db.parent.is_dir():
+        _fail(f"--db: the folder {str(db.parent)!r} does not exist")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), transient=True) as bar:
+        task = bar.add_task("events", total=None)
+
+        def progress(n, total, eid):
+            bar.update(task, completed=n, total=total, description=f"events (last: {eid})")
+        counts = run_monitor(events_dir, scenario, db, scheduler=scheduler, workers=workers, progress=progress)
+    typer.echo(f"{db}: {counts['done']} done, {counts['failed']} failed, {counts['pending']} pending")
+
+
+@app.command()
+@_input_errors
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="a reduced set of cases (a few minutes)"),
     out: Path = typer.Option(Path("reproduction"), "--out", help="folder for results.json, report.md and the plots"),

@@ -1,0 +1,72 @@
+"""Synthetic traffic for tests and demos: events (crossings) of a mix of trucks, weights,
+speeds, lanes, road classes and noise levels, occasionally two vehicles on the bridge,
+simulated on the bridge of a monitoring scenario and written in the event format.
+Every random choice comes from ``numpy.random.default_rng(seed)``.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from vbident.road import iso8608_road, roughness_of_class
+from vbident.sensors import add_noise
+from vbident.simulate import Crossing
+from vbident.vehicles import Vehicle
+
+MASS_KEYS = {"two_axle_3d": ("body_mass", "wheel_mass"), "three_axle_3d": ("body_mass", "wheel_mass_front",
+                                                                            "wheel_mass_rear")}
+
+
+def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lanes: Sequence[float],
+                     speeds: tuple[float, float] = (10.0, 30.0), weight_scale: tuple[float, float] = (0.6, 1.3),
+                     road_classes: Sequence[str] = ("A", "B", "C", "D"), noise: tuple[float, float] = (0.02, 0.05),
+                     two_vehicle_share: float = 0.1, models: Sequence[str] | None = None,
+                     bridge_id: str = "bridge", start: datetime | None = None) -> list[Path]:
+    """Write ``n_events`` synthetic events into ``folder``; returns their paths.
+
+    ``built`` is a built scenario (its bridge, sensors and simulation step are used; the
+    vehicles are drawn here). The true gross weights, models, road class and noise level go
+    into each event's ``truth``.
+    """
+    from vbident.monitor.events import VehicleInfo, event_from_arrays, write_event
+
+    rng = np.random.default_rng(seed)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    models = list(models or ("two_axle_3d", "three_axle_3d"))
+    start = start or datetime(2026, 12, 14, 6, 0, tzinfo=timezone.utc)
+    dt = built.spec.simulation.dt
+    names = [s.name for s in built.sensors]
+    paths = []
+    for k in range(n_events):
+        n_veh = 2 if rng.random() < two_vehicle_share else 1
+        vehicles, infos, weights, kinds = [], [], [], []
+        rc = str(rng.choice(list(road_classes)))
+        for i in range(n_veh):
+            model = str(rng.choice(models))
+            scale = rng.uniform(*weight_scale)
+            v = Vehicle(model, {}, speed=1.0)
+            params = {m: v.params[m] * scale for m in MASS_KEYS.get(model, ())}
+            speed = float(rng.uniform(*speeds))
+            lane = float(lanes[i % len(lanes)] if n_veh > 1 else rng.choice(list(lanes)))
+            x0 = -float(rng.uniform(0.5, 3.0)) - 8.0 * i
+            veh = Vehicle(model, params, speed=speed, x0=x0, y=lane, label=f"v{i}")
+            vehicles.append(veh)
+            dx = np.unique(veh.wheel_offsets()[0])[::-1]
+            infos.append(VehicleInfo(speed_mps=speed, lane_y=lane, x0=x0, axle_spacings_m=tuple(float(d) for d in -np.diff(dx))))
+            weights.append(veh.gross_weight())
+            kinds.append(model)
+        level = float(rng.uniform(*noise))
+        road = iso8608_road(roughness_of_class(rc), seed=int(rng.integers(0, 2**31)))
+        cr = Crossing(built.bridge, vehicles, built.sensors, road, dt=dt)
+        data = add_noise(cr.simulate(record_states=False).responses[0], level, seed=int(rng.integers(0, 2**31)))
+        eid = f"{bridge_id}-{k:05d}"
+        ev = event_from_arrays(eid, bridge_id, start + timedelta(minutes=3 * k), 1.0 / dt, names, data,
+                               vehicles=tuple(infos), truth={"gross_weight_N": weights, "models": kinds,
+                                                            "road_class": rc, "noise": level})
+        paths.append(write_event(folder / f"{eid}.json", ev))
+    return paths

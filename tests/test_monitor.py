@@ -1,0 +1,126 @@
+"""`vbident monitor`: synthetic traffic identified on a local Dask cluster into SQLite; bad
+files recorded, not fatal; kill the driver mid-run and resume: every event exactly once."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+
+SCENARIO = """
+[bridge]
+kind = "beam"
+length = 25.0
+youngs_modulus = 3.5e10
+second_moment = 1.3901
+mass_per_length = 18358.0
+bottom_fibre = 0.6
+damping_ratio = 0.02
+modes = 6
+[[vehicles]]
+model = "two_axle_3d"
+speed = 15.0
+[[sensors]]
+name = "mid_d"
+kind = "displacement"
+x = 12.5
+[[sensors]]
+name = "mid_e"
+kind = "strain"
+x = 12.5
+[[sensors]]
+name = "q_e"
+kind = "strain"
+x = 6.25
+[simulation]
+dt = 0.002
+[identify]
+sensors = ["mid_d", "mid_e", "q_e"]
+population = 12
+generations = 8
+stages = 1
+polish_iterations = 15
+[[identify.parameters]]
+vehicle = 0
+name = "body_mass"
+lower = 5000.0
+upper = 60000.0
+initial = 20000.0
+[[identify.parameters]]
+vehicle = 0
+name = "k_susp_rear"
+lower = 2e5
+upper = 2e7
+initial = 2e6
+"""
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    from vbident.monitor.traffic import generate_traffic
+    from vbident.scenario import load_scenario
+    root = tmp_path_factory.mktemp("site")
+    scen = root / "bridge.toml"
+    scen.write_text(SCENARIO)
+    events = root / "events"
+    generate_traffic(events, load_scenario(scen), 8, seed=3, lanes=[2.0], speeds=(12.0, 25.0),
+                     road_classes=("A", "B"), two_vehicle_share=0.0, bridge_id="beam25")
+    (events / "broken.json").write_text('{"format": "vbident-event/1", "event_id": ')   # truncated
+    return scen, events
+
+
+def test_monitor_identifies_every_event_and_records_failures(site, tmp_path):
+    from vbident.monitor.run import monitor
+    from vbident.monitor.store import Store
+    scen, events = site
+    db = tmp_path / "r.sqlite"
+    counts = monitor(events, scen, db, workers=2)
+    assert counts == {"done": 8, "failed": 1, "pending": 0}
+    with Store(db) as s:
+        err = s.rows("SELECT error FROM events WHERE status = 'failed'")[0]["error"]
+        assert "broken.json" in err and "truncated" in err
+        rows = s.rows("SELECT gross_weight_N, true_gross_weight_N, bwim_gross_weight_N FROM vehicles")
+        assert len(rows) == 8
+        for r in rows:                                   # gross weight from noisy data, 2-param model
+            assert abs(r["gross_weight_N"] / r["true_gross_weight_N"] - 1) < 0.15
+            assert r["bwim_gross_weight_N"] is None or abs(r["bwim_gross_weight_N"] / r["true_gross_weight_N"] - 1) < 0.3
+    # a second run has nothing to do and changes nothing
+    assert monitor(events, scen, db, workers=1) == {"done": 8, "failed": 1, "pending": 0}
+
+
+def test_kill_the_driver_and_resume_processes_each_event_once(site, tmp_path):
+    from vbident.monitor.store import Store
+    scen, events = site
+    db = tmp_path / "r.sqlite"
+    cmd = [sys.executable, "-m", "vbident.cli", "monitor", str(events), "--scenario", str(scen), "--db", str(db),
+           "--workers", "2"]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    done = 0
+    while time.time() < deadline and p.poll() is None:
+        if db.exists():
+            try:
+                with Store(db) as s:
+                    done = s.count("done")
+            except Exception:
+                done = 0
+            if done >= 2:
+                break
+        time.sleep(0.2)
+    import os
+    os.killpg(p.pid, signal.SIGKILL)                      # the driver and its local workers
+    p.wait()
+    with Store(db) as s:
+        partial = s.count("done") + s.count("failed")
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with Store(db) as s:
+        assert s.count("done") == 8 and s.count("failed") == 1 and not s.pending()
+        assert s.rows("SELECT COUNT(*) AS n FROM vehicles")[0]["n"] == 8            # nothing duplicated
+        attempts = [row["attempts"] for row in s.rows("SELECT attempts FROM events")]
+    assert all(a == 1 for a in attempts), attempts                                # each processed once
+    assert 2 <= partial < 9, partial                     # it was killed part-way through
