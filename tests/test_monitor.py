@@ -124,3 +124,42 @@ def test_kill_the_driver_and_resume_processes_each_event_once(site, tmp_path):
         attempts = [row["attempts"] for row in s.rows("SELECT attempts FROM events")]
     assert all(a == 1 for a in attempts), attempts                                # each processed once
     assert 2 <= partial < 9, partial                     # it was killed part-way through
+
+
+def test_same_code_on_a_separate_dask_scheduler(site, tmp_path):
+    """A scheduler and a worker as separate processes on this machine (loopback only)."""
+    import os
+    import socket
+    from vbident.monitor.run import monitor
+    scen, events = site
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = Path(sys.executable).parent
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    sched = subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                              "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                             start_new_session=True)
+    worker = subprocess.Popen([str(bindir / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                               "--no-dashboard", "--host", "127.0.0.1"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    try:
+        from distributed import Client
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(address, timeout=5) as c:
+                    c.wait_for_workers(1, timeout=30)
+                break
+            except Exception:
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.5)
+        db = tmp_path / "remote.sqlite"
+        counts = monitor(events, scen, db, scheduler=address)
+        assert counts == {"done": 8, "failed": 1, "pending": 0}
+    finally:
+        for proc in (worker, sched):
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=30)
