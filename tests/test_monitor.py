@@ -163,3 +163,39 @@ def test_same_code_on_a_separate_dask_scheduler(site, tmp_path):
         for proc in (worker, sched):
             os.killpg(proc.pid, signal.SIGTERM)
             proc.wait(timeout=30)
+
+
+def test_html_report_has_figures_tables_and_escapes(site, tmp_path):
+    from html.parser import HTMLParser
+
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    from vbident.monitor.report import accuracy_class
+    from vbident.monitor.run import monitor
+    from vbident.monitor.store import Store
+    scen, events = site
+    db = tmp_path / "r.sqlite"
+    monitor(events, scen, db, workers=2)
+    with Store(db) as s:                                   # a hostile id must come out escaped
+        s.register([("<script>alert(1)</script>", "x.json")])
+        s.record_failure("<script>alert(1)</script>", "<b>bad</b>")
+    out = tmp_path / "report.html"
+    r = CliRunner().invoke(app, ["report", "--db", str(db), "-o", str(out), "--overweight-kn", "250"])
+    assert r.exit_code == 0, r.output
+    text = out.read_text()
+    assert "<script>" not in text and "&lt;script&gt;" in text
+
+    class P(HTMLParser):
+        imgs, tables = 0, 0
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "img" and dict(attrs)["src"].startswith("data:image/png;base64,"):
+                P.imgs += 1
+            if tag == "table":
+                P.tables += 1
+    P().feed(text)
+    assert P.imgs == 2 and P.tables >= 3
+    assert "Accuracy (COST 323" in text and "Overweight vehicles" in text
+    assert accuracy_class([1, -2, 3, 4.9]) == "A(5)" and accuracy_class([1, 9, -6]) == "B(10)"
+    assert accuracy_class([30]) .startswith("E")

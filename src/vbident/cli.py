@@ -293,6 +293,22 @@ def monitor(
 
 @app.command()
 @_input_errors
+def report(
+    db: Path = typer.Option(..., "--db", help="results store written by vbident monitor"),
+    output: Path = typer.Option(..., "-o", "--output", help="HTML file to write"),
+    overweight: float = typer.Option(300.0, "--overweight-kn", help="gross weight (kN) above which a vehicle is listed"),
+) -> None:
+    """A static HTML report of a results store: weights, errors vs B-WIM, accuracy classes."""
+    from vbident.monitor.report import write_report
+    if not db.is_file():
+        _fail(f"--db: {str(db)!r} does not exist")
+    _check_out("-o/--output", output, ".html")
+    write_report(db, output, overweight)
+    typer.echo(f"wrote {output}")
+
+
+@app.command()
+@_input_errors
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="a reduced set of cases (a few minutes)"),
     out: Path = typer.Option(Path("reproduction"), "--out", help="folder for results.json, report.md and the plots"),

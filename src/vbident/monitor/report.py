@@ -1,0 +1,127 @@
+"""``vbident report``: a static HTML report of a results store.
+
+Gross-weight histogram, the error of our gross weight and of the Moses B-WIM estimate where the
+truth is known (synthetic traffic, or calibration trucks), by speed band and road class, the
+accuracy class each reaches, and the overweight vehicles. Every value taken from the database
+is HTML-escaped; figures are PNG embedded as data URIs, so the report is one file.
+
+Accuracy classes (COST 323, gross vehicle weight): A(5), B+(7), B(10), C(15), D+(20), D(25);
+the number is the tolerance delta in percent. **Simplified here:** a set of results reaches the
+first class whose delta covers 95 % of its relative errors (the 95th percentile of |error|).
+The specification's full procedure adjusts the required confidence to the sample size and the
+test conditions; with the few hundred events of a test that adjustment is small, but the class
+reported is an indication, not a certification.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+import numpy as np
+
+CLASSES = (("A(5)", 5.0), ("B+(7)", 7.0), ("B(10)", 10.0), ("C(15)", 15.0), ("D+(20)", 20.0), ("D(25)", 25.0))
+
+
+def accuracy_class(errors_pct) -> str:
+    """The COST 323 class (simplified, module docstring) of a set of relative errors (%)."""
+    e = np.abs(np.asarray([x for x in errors_pct if x is not None and np.isfinite(x)], dtype=float))
+    if e.size == 0:
+        return "–"
+    p95 = float(np.percentile(e, 95))
+    for name, delta in CLASSES:
+        if p95 <= delta:
+            return name
+    return "E (worse than D(25))"
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _table(header, rows) -> str:
+    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0) -> Path:
+    """Write the HTML report of the store ``db`` to ``out``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vbident.monitor.store import Store
+    with Store(db) as s:
+        veh = [dict(r) for r in s.rows(
+            "SELECT v.*, e.timestamp, e.bridge_id FROM vehicles v JOIN events e USING (event_id) "
+            "WHERE e.status = 'done' ORDER BY v.event_id, v.vehicle")]
+        counts = {k: s.count(k) for k in ("done", "failed", "pending")}
+        failed = [dict(r) for r in s.rows("SELECT event_id, error FROM events WHERE status = 'failed' ORDER BY event_id")]
+
+    def err(v, key):
+        t = v.get("true_gross_weight_N")
+        x = v.get(key)
+        return None if (t in (None, 0) or x is None) else (x - t) / t * 100.0
+
+    for v in veh:
+        v["err"] = err(v, "gross_weight_N")
+        v["bwim_err"] = err(v, "bwim_gross_weight_N")
+    parts = [f"<h1>vbident monitoring report</h1><p>{counts['done']} events identified, {counts['failed']} failed, "
+             f"{counts['pending']} pending; {len(veh)} vehicles.</p>"]
+    if veh:
+        fig, ax = plt.subplots(figsize=(6, 3))
+        ax.hist([v["gross_weight_N"] / 1e3 for v in veh], bins=20, color="C0", alpha=0.8)
+        ax.set_xlabel("identified gross vehicle weight [kN]")
+        ax.set_ylabel("vehicles")
+        fig.tight_layout()
+        parts.append(f'<h2>Gross vehicle weight</h2><img alt="gross weight histogram" src="{_png(fig)}">')
+        plt.close(fig)
+    known = [v for v in veh if v["err"] is not None]
+    if known:
+        fig, ax = plt.subplots(figsize=(6, 3))
+        ax.hist([v["err"] for v in known], bins=20, alpha=0.7, label="vbident")
+        b = [v["bwim_err"] for v in known if v["bwim_err"] is not None]
+        if b:
+            ax.hist(b, bins=20, alpha=0.5, label="B-WIM (Moses)")
+        ax.set_xlabel("gross weight error [%]")
+        ax.legend()
+        fig.tight_layout()
+        parts.append(f'<h2>Error against the truth</h2><img alt="error histogram" src="{_png(fig)}">')
+        plt.close(fig)
+        groups = [("all", known)]
+        for lo, hi in ((0, 15), (15, 22), (22, 100)):
+            groups.append((f"speed {lo}-{hi} m/s", [v for v in known if lo <= (v["speed_mps"] or 0) < hi]))
+        for rc in sorted({str(v["road_class"]) for v in known}):
+            groups.append((f"road class {rc}", [v for v in known if str(v["road_class"]) == rc]))
+        rows = []
+        for name, g in groups:
+            if not g:
+                continue
+            e = np.array([v["err"] for v in g])
+            bw = [v["bwim_err"] for v in g if v["bwim_err"] is not None]
+            rows.append((name, len(g), f"{np.mean(e):+.2f}", f"{np.std(e):.2f}", accuracy_class(e),
+                         f"{np.mean(bw):+.2f}" if bw else "–", f"{np.std(bw):.2f}" if bw else "–", accuracy_class(bw)))
+        parts.append("<h2>Accuracy (COST 323 classes, simplified: 95 % of errors within the tolerance)</h2>" +
+                     _table(["set", "vehicles", "mean error %", "std %", "class", "B-WIM mean %", "B-WIM std %",
+                             "B-WIM class"], rows))
+    over = [v for v in veh if v["gross_weight_N"] > overweight_kN * 1e3]
+    parts.append(f"<h2>Overweight vehicles (identified gross weight above {overweight_kN:g} kN)</h2>" +
+                 _table(["event", "vehicle", "time", "gross weight kN", "std kN", "B-WIM kN", "speed m/s"],
+                        [(v["event_id"], v["vehicle"], v["timestamp"], f"{v['gross_weight_N'] / 1e3:.1f}",
+                          f"{(v['gross_weight_std_N'] or 0) / 1e3:.1f}",
+                          "–" if v["bwim_gross_weight_N"] is None else f"{v['bwim_gross_weight_N'] / 1e3:.1f}",
+                          f"{v['speed_mps']:.1f}") for v in over]))
+    if failed:
+        parts.append("<h2>Failed events</h2>" + _table(["event", "reason"], [(f["event_id"], f["error"]) for f in failed]))
+    doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>vbident monitoring report</title>"
+           "<style>body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse}"
+           "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}</style></head><body>"
+           + "".join(parts) + "</body></html>")
+    out = Path(out)
+    out.write_text(doc, encoding="utf-8")
+    return out
