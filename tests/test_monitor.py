@@ -199,3 +199,44 @@ def test_html_report_has_figures_tables_and_escapes(site, tmp_path):
     assert "Accuracy (COST 323" in text and "Overweight vehicles" in text
     assert accuracy_class([1, -2, 3, 4.9]) == "A(5)" and accuracy_class([1, 9, -6]) == "B(10)"
     assert accuracy_class([30]) .startswith("E")
+
+
+def _chromium():
+    """Headless Chromium from Debian's packages; the test set-up installs it when missing."""
+    import os
+    import shutil
+    exe = shutil.which("chromium")
+    if exe is None and os.geteuid() == 0 and shutil.which("apt-get"):
+        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+        subprocess.run(["apt-get", "update", "-qq"], env=env, capture_output=True, timeout=600)
+        subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], env=env, capture_output=True, timeout=900)
+        exe = shutil.which("chromium")
+    if exe is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium could not be installed")
+        pytest.skip("chromium is not available")
+    return exe
+
+
+def test_html_report_opens_in_a_real_browser(site, tmp_path):
+    import matplotlib.image as mpimg
+    from vbident.monitor.report import write_report
+    from vbident.monitor.run import monitor
+    exe = _chromium()
+    scen, events = site
+    db = tmp_path / "r.sqlite"
+    monitor(events, scen, db, workers=2)
+    page = write_report(db, tmp_path / "report.html")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([exe, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert dom.stdout.count("<table") >= 2 and dom.stdout.count("<img") == 2
+    shot = tmp_path / "shot.png"
+    r = subprocess.run([exe, *flags, f"--screenshot={shot}", "--window-size=1200,2400", page.as_uri()],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
+    img = mpimg.imread(shot)[..., :3]
+    inked = (img.mean(axis=2) < 0.9).mean()
+    assert inked > 0.02, inked                   # figures and tables were drawn, not a blank page
