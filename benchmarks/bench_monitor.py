@@ -5,7 +5,8 @@ accuracy of our identification against the Moses B-WIM baseline (prints; not a t
 
 The paper's slab (50 modes), deflection and strain at S2, S5 and midspan of route R4's side;
 traffic: two- and three-axle trucks (0.6-1.3 x the paper's masses), 10-30 m/s, lanes y = 2 and
-6 m, ISO roads A-D, 2-5 % noise, one event in ten with two trucks. Identified with a two-axle
+6 m, 2-5 % noise, one event in ten with two trucks; the bridge's road is of ISO class B, C or D
+(one profile per bridge, known to the identification, as a profiler gives it). Identified with a two-axle
 template (body mass, wheel mass, suspension stiffnesses): three-axle trucks are fitted with the
 paper's simplification, as in the field.
 """
@@ -22,6 +23,10 @@ SCENARIO = """
 kind = "slab"
 modes = 50
 damping_ratio = 0.02
+[road]
+kind = "iso8608"
+class = "{road}"
+seed = 7
 [[vehicles]]
 model = "two_axle_3d"
 speed = 15.0
@@ -101,19 +106,25 @@ def main() -> None:
     from vbident.scenario import load_scenario
 
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 200
+    rows, fails, t_gen, t_run, counts = [], [], 0.0, 0.0, {}
     with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp)
-        scen = root / "slab.toml"
-        scen.write_text(SCENARIO)
-        t0 = time.perf_counter()
-        generate_traffic(root / "events", load_scenario(scen), n, seed=1, lanes=[2.0, 6.0], bridge_id="slab")
-        t_gen = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        counts = monitor(root / "events", scen, root / "r.sqlite")
-        t_run = time.perf_counter() - t0
-        with Store(root / "r.sqlite") as s:
-            rows = [dict(r) for r in s.rows("SELECT * FROM vehicles")]
-            fails = [dict(r) for r in s.rows("SELECT error FROM events WHERE status='failed'")]
+        for k, road in enumerate("BCD"):
+            root = Path(tmp) / road
+            root.mkdir()
+            scen = root / "slab.toml"
+            scen.write_text(SCENARIO.replace("{road}", road))
+            share = n // 3 + (1 if k < n % 3 else 0)
+            t0 = time.perf_counter()
+            generate_traffic(root / "events", load_scenario(scen), share, seed=1 + k, lanes=[2.0, 6.0],
+                             bridge_id=f"slab{road}")
+            t_gen += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            c = monitor(root / "events", scen, root / "r.sqlite")
+            t_run += time.perf_counter() - t0
+            counts = {key: counts.get(key, 0) + c[key] for key in c}
+            with Store(root / "r.sqlite") as s:
+                rows += [dict(r) for r in s.rows("SELECT * FROM vehicles")]
+                fails += [dict(r) for r in s.rows("SELECT error FROM events WHERE status='failed'")]
     print(f"{n} events generated in {t_gen:.0f} s; monitor: {counts} in {t_run:.0f} s "
           f"= {60 * n / t_run:.1f} events/min on 2 cores")
     if fails:
@@ -126,7 +137,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     groups = [("all", rows), ("speed >= 20 m/s", [r for r in rows if r["speed_mps"] >= 20]),
               ("speed >= 20 m/s, road C-D", [r for r in rows if r["speed_mps"] >= 20 and r["road_class"] in "CD"])]
-    for rc in "ABCD":
+    for rc in "BCD":
         groups.append((f"road {rc}", [r for r in rows if r["road_class"] == rc]))
     for name, g in groups:
         if not g:

@@ -1,7 +1,13 @@
 """Synthetic traffic for tests and demos: events (crossings) of a mix of trucks, weights,
-speeds, lanes, road classes and noise levels, occasionally two vehicles on the bridge,
-simulated on the bridge of a monitoring scenario and written in the event format.
-Every random choice comes from ``numpy.random.default_rng(seed)``.
+speeds, lanes and noise levels, occasionally two vehicles on the bridge, simulated on the
+bridge of a monitoring scenario and written in the event format. Every random choice comes
+from ``numpy.random.default_rng(seed)``.
+
+Road: by default every event rides the scenario's own ``[road]`` -- a bridge has one surface,
+measured once (the paper's field test used a laser profiler), and the identification uses the
+same profile. ``road_classes`` instead draws an unknown random profile of a random class for
+each event: a robustness study of identification with the wrong (scenario) road, which B-WIM
+does not need.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ MASS_KEYS = {"two_axle_3d": ("body_mass", "wheel_mass"), "three_axle_3d": ("body
 
 def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lanes: Sequence[float],
                      speeds: tuple[float, float] = (10.0, 30.0), weight_scale: tuple[float, float] = (0.6, 1.3),
-                     road_classes: Sequence[str] = ("A", "B", "C", "D"), noise: tuple[float, float] = (0.02, 0.05),
+                     road_classes: Sequence[str] | None = None, noise: tuple[float, float] = (0.02, 0.05),
                      two_vehicle_share: float = 0.1, models: Sequence[str] | None = None,
                      bridge_id: str = "bridge", start: datetime | None = None) -> list[Path]:
     """Write ``n_events`` synthetic events into ``folder``; returns their paths.
@@ -45,7 +51,7 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
     for k in range(n_events):
         n_veh = 2 if rng.random() < two_vehicle_share else 1
         vehicles, infos, weights, kinds = [], [], [], []
-        rc = str(rng.choice(list(road_classes)))
+        rc = str(rng.choice(list(road_classes))) if road_classes else _scenario_road_class(built)
         for i in range(n_veh):
             model = str(rng.choice(models))
             scale = rng.uniform(*weight_scale)
@@ -61,7 +67,8 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
             weights.append(veh.gross_weight())
             kinds.append(model)
         level = float(rng.uniform(*noise))
-        road = iso8608_road(roughness_of_class(rc), seed=int(rng.integers(0, 2**31)))
+        road_seed = int(rng.integers(0, 2**31))
+        road = iso8608_road(roughness_of_class(rc), seed=road_seed) if road_classes else built.road
         cr = Crossing(built.bridge, vehicles, built.sensors, road, dt=dt)
         data = add_noise(cr.simulate(record_states=False).responses[0], level, seed=int(rng.integers(0, 2**31)))
         eid = f"{bridge_id}-{k:05d}"
@@ -70,3 +77,10 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
                                                             "road_class": rc, "noise": level})
         paths.append(write_event(folder / f"{eid}.json", ev))
     return paths
+
+
+def _scenario_road_class(built) -> str:
+    spec = built.spec.road
+    if spec.kind == "iso8608":
+        return spec.road_class or f"Gd={spec.roughness:g}"
+    return spec.kind
