@@ -9,6 +9,18 @@ import numpy as np
 UNITS = {"displacement": "m", "acceleration": "m/s²", "strain": "–"}
 
 
+def _save(fig, path: str | Path, title: str = "") -> Path:
+    """Title, lay out, write (PNG, 110 dpi) and close a figure."""
+    import matplotlib.pyplot as plt
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_responses(path: str | Path, time: np.ndarray, channels: list[tuple[str, str, np.ndarray]],
                    title: str = "") -> Path:
     """One panel per channel; ``channels`` is [(name, kind, values (T,)), ...]."""
@@ -23,13 +35,7 @@ def plot_responses(path: str | Path, time: np.ndarray, channels: list[tuple[str,
         ax.set_ylabel(f"{name}\n[{UNITS.get(kind, '')}]")
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)
 
 
 def plot_mode_shapes(path: str | Path, bridge, descriptions: list[str], n: int = 6) -> Path:
@@ -64,11 +70,7 @@ def plot_mode_shapes(path: str | Path, bridge, descriptions: list[str], n: int =
             ax.set_xlabel("x [m]")
             ax.set_ylabel("y [m]")
         ax.set_title(f"mode {k + 1}: {f[k]:.2f} Hz, {descriptions[k]}", fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_identification(path: str | Path, time: np.ndarray, channels: list[tuple[str, str, np.ndarray, np.ndarray]],
@@ -94,10 +96,4 @@ def plot_identification(path: str | Path, time: np.ndarray, channels: list[tuple
     ax.set_xlabel("generation / polish iteration")
     ax.set_ylabel("best objective J")
     ax.grid(True, alpha=0.3, which="both")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)
