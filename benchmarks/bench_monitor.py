@@ -1,7 +1,10 @@
 """Synthetic traffic through `vbident monitor`: throughput on this machine and the gross-weight
 accuracy of our identification against the Moses B-WIM baseline (prints; not a test).
 
-    python benchmarks/bench_monitor.py [N_EVENTS]       (default 200)
+    python benchmarks/bench_monitor.py [N_EVENTS] [--seven]      (default 200 events)
+
+``--seven`` identifies seven template parameters (adds pitch inertia and both tyre
+stiffnesses) with a larger budget (DE 30 x 20).
 
 The paper's slab (50 modes), deflection and strain at S2, S5 and midspan of route R4's side;
 traffic: two- and three-axle trucks (0.6-1.3 x the paper's masses), 10-30 m/s, lanes y = 2 and
@@ -96,6 +99,28 @@ initial = 2e6
 """
 
 
+EXTRA = """
+[[identify.parameters]]
+vehicle = 0
+name = "pitch_inertia"
+lower = 2e4
+upper = 2e6
+initial = 1.7e5
+[[identify.parameters]]
+vehicle = 0
+name = "k_tyre_front"
+lower = 2e5
+upper = 2e7
+initial = 2e6
+[[identify.parameters]]
+vehicle = 0
+name = "k_tyre_rear"
+lower = 5e5
+upper = 5e7
+initial = 4.7e6
+"""
+
+
 def main() -> None:
     import numpy as np
 
@@ -105,14 +130,19 @@ def main() -> None:
     from vbident.monitor.traffic import generate_traffic
     from vbident.scenario import load_scenario
 
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 200
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    n = int(args[0]) if args else 200
+    scenario_text = SCENARIO
+    if "--seven" in sys.argv:
+        scenario_text = (SCENARIO.replace("population = 20", "population = 30")
+                         .replace("generations = 15", "generations = 20") + EXTRA)
     rows, fails, t_gen, t_run, counts = [], [], 0.0, 0.0, {}
     with tempfile.TemporaryDirectory() as tmp:
         for k, road in enumerate("BCD"):
             root = Path(tmp) / road
             root.mkdir()
             scen = root / "slab.toml"
-            scen.write_text(SCENARIO.replace("{road}", road))
+            scen.write_text(scenario_text.replace("{road}", road))
             share = n // 3 + (1 if k < n % 3 else 0)
             t0 = time.perf_counter()
             generate_traffic(root / "events", load_scenario(scen), share, seed=1 + k, lanes=[2.0, 6.0],
