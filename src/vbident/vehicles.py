@@ -287,7 +287,7 @@ def _paper_truck_geometry() -> tuple[float, float]:
 _A_FRONT, _A_REAR = _paper_truck_geometry()
 
 _TRUCK_PARAMS = {**_TRUCK, "wheel_mass": 725.4, "a_front": _A_FRONT, "a_rear": _A_REAR}
-_TANDEM_PARAMS = {**{k: v for k, v in _TRUCK.items()}, "wheel_mass_front": 725.4, "wheel_mass_rear": 362.7,
+_TANDEM_PARAMS = {**_TRUCK, "wheel_mass_front": 725.4, "wheel_mass_rear": 362.7,
                   "k_susp_rear": _TRUCK["k_susp_rear"] / 2, "c_susp_rear": _TRUCK["c_susp_rear"] / 2,
                   "k_tyre_rear": _TRUCK["k_tyre_rear"] / 2, "tandem_spacing": 1.2}
 

@@ -110,11 +110,9 @@ def paper_cases(quick: bool = False) -> list[Case]:
         cases.append(Case("7", "three vehicles", [("sdof", SDOF, -4.0, 1.0), ("sdof", SDOF, -4.0, 6.0),
                                                   ("sdof", SDOF, 0.0, 1.0)],
                           identify=ident * 3, settings=dict(population=80, generations=60)))
-    truck = Vehicle("two_axle_3d", {}, speed=10.0).params
     cases.append(Case("8", "two-axle truck", [("two_axle_3d", {}, 0.0, ROUTES["R2"])],
                       identify=[TRUCK_PARAMS], settings=dict(population=60, generations=60),
                       responses=("acceleration",) if quick else ("acceleration", "deflection", "strain")))
-    del truck
     for rc in (() if quick else ("good", "average", "poor")):
         cases.append(Case("9", rc, sd, road_class=rc, identify=ident))
     for lv in ((0.05,) if quick else (0.01, 0.05, 0.10)):
@@ -167,9 +165,8 @@ def run_case(case: Case, slab, seed: int = 1) -> list[dict]:
 
 
 def _paper_error(case: Case, paper: list, j: int):
-    if case.table in ("6", "7", "8"):
-        return paper[j] if j < len(paper) else None
-    return paper[j % 3] if case.table != "8" else None
+    """The paper's error for the j-th identified parameter (M, K, C per vehicle, in order)."""
+    return paper[j] if j < len(paper) else None
 
 
 def sensitivity_study(slab, out_dir):
