@@ -95,6 +95,41 @@ def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
         F[idx[r]] = piv_rhs[r]
 
 
+@njit(cache=True, inline="always")
+def _contact_forces(H, f0, active, F, work, piv, idx):
+    """The contact forces of one implicit step, H F = f0 with lift-off (Eq. 18, F >= 0), by an
+    active set: every wheel starts in contact; wheels whose force comes out tensile are released
+    (F_j = 0) and the rest re-solved; once none is tensile, a released wheel whose tyre law with
+    the other wheels' forces would push (f0_j - sum_{l != j} H_jl F_l > 0) is put back; at most
+    2 n_c + 2 passes, then any force still tensile is set to 0."""
+    nc = F.shape[0]
+    for j in range(nc):
+        active[j] = True
+    for _it in range(2 * nc + 2):
+        _solve_small(H, f0, active, F, work, piv, idx)
+        changed = False
+        for j in range(nc):
+            if active[j] and F[j] < 0.0:
+                active[j] = False
+                changed = True
+        if changed:
+            continue
+        for j in range(nc):
+            if not active[j]:
+                fj = f0[j]
+                for l in range(nc):
+                    if l != j:
+                        fj -= H[j, l] * F[l]
+                if fj > 0.0:
+                    active[j] = True
+                    changed = True
+        if not changed:
+            break
+    for j in range(nc):
+        if F[j] < 0.0:
+            F[j] = 0.0
+
+
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                    Sinv, C, K, g, pl, axd, A, kt, ct, Z,
@@ -216,31 +251,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                     e = Z[b, j, l] + w
                     H[j, l] = kt[b, j] * bdt2 * e + ct[b, j] * (gdt * e + Vc[gi, k, j] * bdt2 * y)
                 H[j, j] += 1.0
-            for j in range(nc):
-                active[j] = True
-            for _it in range(2 * nc + 2):
-                _solve_small(H, f0, active, F, work, piv, idx)
-                changed = False
-                for j in range(nc):
-                    if active[j] and F[j] < 0.0:
-                        active[j] = False
-                        changed = True
-                if changed:
-                    continue
-                for j in range(nc):
-                    if not active[j]:
-                        fj = f0[j]
-                        for l in range(nc):
-                            if l != j:
-                                fj -= H[j, l] * F[l]
-                        if fj > 0.0:
-                            active[j] = True
-                            changed = True
-                if not changed:
-                    break
-            for j in range(nc):
-                if F[j] < 0.0:
-                    F[j] = 0.0
+            _contact_forces(H, f0, active, F, work, piv, idx)
             # ---- update the bridge: xi'' = xi''_0 - D N^T F
             for i in range(m):
                 p = 0.0
@@ -411,3 +422,258 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
             for r in range(nv):
                 u[r] += h / 6.0 * (q1[0, r] + 2.0 * q2[0, r] + 2.0 * q3[0, r] + q4[0, r])
                 v[r] += h / 6.0 * (q1[1, r] + 2.0 * q2[1, r] + 2.0 * q3[1, r] + q4[1, r])
+
+
+# ============================================================================ exact (first-order hold)
+def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
+    """Exact one-step coefficients of every modal oscillator under a first-order-hold force.
+
+    For ``xi'' + 2 zeta omega xi' + omega^2 xi = p(t)`` with p linear over [t_n, t_n + h]:
+
+        xi_{n+1}  = a11 xi_n + a12 xi'_n + b0 p_n + b1 p_{n+1}
+        xi'_{n+1} = a21 xi_n + a22 xi'_n + d0 p_n + d1 p_{n+1}
+
+    from the matrix exponential of the 4 x 4 augmented system (Van Loan's method:
+    state, force, force increment), taken in the balanced variables (omega xi, xi') and
+    p / omega, so under-, critically and over-damped modes and any omega h are treated alike.
+    No period error and no numerical damping at any frequency or step.
+
+    Modes with ``omega h > quasi_static_above`` (far above the step's sampling rate, where a
+    piecewise-linear force has images that alias onto the mode) are split instead into their
+    quasi-static part and a free vibration, ``xi = p / omega^2 + q``: q is propagated exactly
+    with no force (b0 = b1 = d0 = d1 = 0), which keeps the ringing of their initial state and
+    drops only the forced dynamic part, of relative size (nu / omega)^2 for a force of
+    frequency content nu. With e = 1 / omega^2 on those modes and 0 on the others, the state
+    is the free part q = xi - e p and
+
+        xi_{n+1}  = (a11 q_n + a12 q'_n + b0 p_n) + (b1 + e) p_{n+1}
+        xi'_{n+1} = (a21 q_n + a22 q'_n + d0 p_n - e p_n / h) + (d1 + e / h) p_{n+1}
+
+    (the quasi-static velocity by the backward difference of p). Returns a (12, m) array
+    [a11, a12, a21, a22, b0, b1, d0, d1, e, b1 + e, d1 + e / h, e / h].
+    """
+    from scipy.linalg import expm
+
+    omega = np.asarray(omega, dtype=float)
+    zeta = np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape)
+    w = np.where(omega > 0, omega, 1.0)
+    X = np.zeros((omega.size, 4, 4))
+    X[:, 0, 1] = omega * h
+    X[:, 1, 0] = -omega * h
+    X[:, 1, 1] = -2.0 * zeta * omega * h
+    X[:, 1, 2] = w * h
+    X[:, 2, 3] = 1.0
+    E = expm(X)
+    Ga, Gb = E[:, :2, 2], E[:, :2, 3]               # response to p_n / w and to (p_{n+1} - p_n) / w
+    qs = (omega * h > quasi_static_above) & (omega > 0)
+    forced = np.where(qs, 0.0, 1.0)
+    e = np.where(qs, 1.0 / w**2, 0.0)
+    b1, d1 = forced * Gb[:, 0] / w**2, forced * Gb[:, 1] / w
+    return np.ascontiguousarray(np.stack([
+        E[:, 0, 0], E[:, 0, 1] / w, E[:, 1, 0] * w, E[:, 1, 1],
+        forced * (Ga[:, 0] - Gb[:, 0]) / w**2, b1, forced * (Ga[:, 1] - Gb[:, 1]) / w, d1,
+        e, b1 + e, d1 + e / h, e / h]))
+
+
+def vehicle_foh_matrices(M, C, K, h):
+    """Exact one-step matrices of the vehicles' own linear system under a first-order-hold load.
+
+    For ``M u'' + C u' + K u = f(t)`` with f linear over the step and z = (u, u'):
+
+        z_{n+1} = Phi z_n + G0 f_n + G1 f_{n+1}
+
+    from the exponential of the augmented system h [[E, B, 0], [0, 0, I/h], [0, 0, 0]]
+    (E = [[0, I], [-M^-1 K, -M^-1 C]], B = [[0], [M^-1]]), balanced before the exponential by
+    scaling velocities by h and loads by h^2 / m (m: the mean diagonal mass). Batched:
+    M, C, K (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
+    """
+    from scipy.linalg import expm
+
+    B, nv, _ = M.shape
+    Minv = np.linalg.inv(M)
+    n = 4 * nv
+    eye = np.eye(nv)
+    X = np.zeros((B, n, n))
+    X[:, :nv, nv:2 * nv] = h * eye
+    X[:, nv:2 * nv, :nv] = -h * (Minv @ K)
+    X[:, nv:2 * nv, nv:2 * nv] = -h * (Minv @ C)
+    X[:, nv:2 * nv, 2 * nv:3 * nv] = h * Minv
+    X[:, 2 * nv:3 * nv, 3 * nv:] = eye
+    s = np.ones((B, n))                              # the balancing similarity, diagonal
+    s[:, nv:2 * nv] = h
+    s[:, 2 * nv:] = (h * h * nv / np.einsum("bii->b", M))[:, None]
+    E = expm(s[:, :, None] * X / s[:, None, :]) * s[:, None, :] / s[:, :, None]
+    Ga, Gb = E[:, :2 * nv, 2 * nv:3 * nv], E[:, :2 * nv, 3 * nv:]
+    return (np.ascontiguousarray(E[:, :2 * nv, :2 * nv]), np.ascontiguousarray(Ga - Gb),
+            np.ascontiguousarray(Gb))
+
+
+@njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
+def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
+                 Phi, G0, G1, W, Zu, Zv, Minv, C, K, g, pl, axd, A, kt, ct,
+                 xi0, xid0, u0, v0, F0init,
+                 Ps, is_acc, out_every, n_int,
+                 resp, forces, ustore, astore, record_states):
+    """Exact modal and vehicle propagation with first-order-hold contact forces (see
+    :func:`modal_foh_coefficients`, :func:`vehicle_foh_matrices` and docs/model.md).
+
+    Over each step the modal forces p = -N^T F and the vehicle loads f = g + pl a_x + A^T F
+    are linear in time between their values at t_n (known) and t_{n+1}; both subsystems are then
+    propagated exactly, so the state at t_{n+1} is affine in the unknown F_{n+1}:
+
+        xi_{n+1} = xi* + b1 p_{n+1},  xi'_{n+1} = xi'* + d1 p_{n+1},  z_{n+1} = z* + W F_{n+1}
+
+    and the tyre law (Eq. 18) at t_{n+1} is the n_c x n_c system H F = f0 with
+    H = I + k (Zu + N b1 N^T) + c (Zv + N d1 N^T + V N' b1 N^T), solved with lift-off.
+    Accelerations at the output times come from the equations of motion.
+
+    Shapes: omega, zeta (m,); cb (8, m) from :func:`modal_foh_coefficients`; Nc, dNc
+    (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
+    (B, 2nv, nv); W = G1 A^T (B, 2nv, nc); Zu, Zv = A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K
+    (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv); A (B, nc, nv); kt, ct (B, nc); initial
+    state xi0, xid0 (B, m), u0, v0 (B, nv), F0init (B, nc); Ps (S, m), is_acc (S,).
+    Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
+    """
+    B = gidx.shape[0]
+    m = omega.shape[0]
+    nc = kt.shape[1]
+    nv = g.shape[1]
+    S = Ps.shape[0]
+    n2 = 2 * nv
+    tzo = np.empty(m)
+    om2 = np.empty(m)
+    pw = np.empty(m)
+    for i in range(m):
+        tzo[i] = 2.0 * zeta[i] * omega[i]
+        om2[i] = omega[i] * omega[i]
+        pw[i] = 1.0 - cb[8, i] * om2[i]
+    for b in prange(B):
+        gi = gidx[b]
+        xi = xi0[b].copy()
+        xd = xid0[b].copy()
+        z = np.empty(n2)
+        zs = np.empty(n2)
+        for r in range(nv):
+            z[r] = u0[b, r]
+            z[nv + r] = v0[b, r]
+        p = np.empty(m)
+        xs = np.empty(m)
+        vs = np.empty(m)
+        fn = np.empty(nv)
+        f1 = np.empty(nv)
+        f0 = np.empty(nc)
+        F = np.empty(nc)
+        H = np.empty((nc, nc))
+        work = np.empty((nc, nc))
+        piv = np.empty(nc)
+        active = np.ones(nc, dtype=np.bool_)
+        idx = np.empty(nc, dtype=np.int64)
+        tmp = np.empty(nv)
+        for j in range(nc):
+            F[j] = F0init[b, j]
+        # p_0 = -N_0^T F_0
+        for i in range(m):
+            acc = 0.0
+            for j in range(nc):
+                acc -= Nc[gi, 0, j, i] * F[j]
+            p[i] = acc
+        for n in range(n_int + 1):
+            k = n
+            if n % out_every == 0:
+                o = n // out_every
+                # Eq. 8, 21: xi'' = p - 2 zeta omega xi' - omega^2 xi at the output time
+                for s in range(S):
+                    acc = 0.0
+                    if is_acc[s]:
+                        for i in range(m):
+                            acc += Ps[s, i] * (pw[i] * p[i] - tzo[i] * xd[i] - om2[i] * xi[i])
+                    else:
+                        for i in range(m):
+                            acc += Ps[s, i] * (xi[i] + cb[8, i] * p[i])
+                    resp[b, s, o] = acc
+                for j in range(nc):
+                    forces[b, j, o] = F[j]
+                if record_states:
+                    # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
+                    for r in range(nv):
+                        acc = g[b, r] + pl[b, r] * axd[gi, k, r]
+                        for j in range(nc):
+                            acc += A[b, j, r] * F[j]
+                        for c in range(nv):
+                            acc -= C[b, r, c] * z[nv + c] + K[b, r, c] * z[c]
+                        tmp[r] = acc
+                    for r in range(nv):
+                        acc = 0.0
+                        for c in range(nv):
+                            acc += Minv[b, r, c] * tmp[c]
+                        ustore[b, r, o] = z[r]
+                        astore[b, r, o] = acc
+            if n == n_int:
+                break
+            k = n + 1
+            # ---- bridge, force-free part of the step: xi* = a11 xi + a12 xi' + b0 p_n
+            for i in range(m):
+                x_ = xi[i]
+                v_ = xd[i]
+                xs[i] = cb[0, i] * x_ + cb[1, i] * v_ + cb[4, i] * p[i]
+                vs[i] = cb[2, i] * x_ + cb[3, i] * v_ + (cb[6, i] - cb[11, i]) * p[i]
+            # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1}))
+            for r in range(nv):
+                acc = g[b, r] + pl[b, r] * axd[gi, n, r]
+                for j in range(nc):
+                    acc += A[b, j, r] * F[j]
+                fn[r] = acc
+                f1[r] = g[b, r] + pl[b, r] * axd[gi, k, r]
+            for r in range(n2):
+                acc = 0.0
+                for c in range(n2):
+                    acc += Phi[b, r, c] * z[c]
+                for c in range(nv):
+                    acc += G0[b, r, c] * fn[c] + G1[b, r, c] * f1[c]
+                zs[r] = acc
+            # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
+            for j in range(nc):
+                au = 0.0
+                av = 0.0
+                for r in range(nv):
+                    au += A[b, j, r] * zs[r]
+                    av += A[b, j, r] * zs[nv + r]
+                nx = 0.0
+                nvv = 0.0
+                dnx = 0.0
+                for i in range(m):
+                    nx += Nc[gi, k, j, i] * xs[i]
+                    nvv += Nc[gi, k, j, i] * vs[i]
+                    dnx += dNc[gi, k, j, i] * xs[i]
+                d0 = au - nx - rc[gi, k, j]
+                dd0 = av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j]
+                f0[j] = -kt[b, j] * d0 - ct[b, j] * dd0
+            # ---- condensation: H = I + k (Zu + N b1 N^T) + c (Zv + N d1 N^T + V N' b1 N^T)
+            for j in range(nc):
+                for l in range(nc):
+                    e1 = 0.0
+                    e2 = 0.0
+                    e3 = 0.0
+                    for i in range(m):
+                        nl = Nc[gi, k, l, i]
+                        e1 += Nc[gi, k, j, i] * cb[9, i] * nl
+                        e2 += Nc[gi, k, j, i] * cb[10, i] * nl
+                        e3 += dNc[gi, k, j, i] * cb[9, i] * nl
+                    H[j, l] = (kt[b, j] * (Zu[b, j, l] + e1)
+                               + ct[b, j] * (Zv[b, j, l] + e2 + Vc[gi, k, j] * e3))
+                H[j, j] += 1.0
+            _contact_forces(H, f0, active, F, work, piv, idx)
+            # ---- the state at t_{n+1}: p = -N^T F, xi = xi* + b1 p, z = z* + W F
+            for i in range(m):
+                acc = 0.0
+                for j in range(nc):
+                    acc -= Nc[gi, k, j, i] * F[j]
+                p_old = p[i]
+                p[i] = acc
+                xi[i] = xs[i] + cb[5, i] * acc
+                xd[i] = vs[i] + cb[11, i] * p_old + cb[7, i] * acc
+            for r in range(n2):
+                acc = zs[r]
+                for j in range(nc):
+                    acc += W[b, r, j] * F[j]
+                z[r] = acc

@@ -267,7 +267,7 @@ class SensorSpec(_Section):
 class SimulationSpec(_Section):
     dt: PosFloat
     duration: PosFloat | None = None
-    integrator: Literal["newmark", "rk4"] = "newmark"
+    integrator: Literal["exact", "newmark", "rk4"] = "exact"
     substeps: PosInt | None = None
 
 

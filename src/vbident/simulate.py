@@ -33,7 +33,10 @@ from vbident.road import SmoothRoad
 from vbident.sensors import Sensor, sensor_shapes
 from vbident.vehicles import Vehicle
 
-INTEGRATORS = ("newmark", "rk4")
+INTEGRATORS = ("exact", "newmark", "rk4")
+QUASI_STATIC_ABOVE = np.pi
+"""``exact`` integrator: modes with omega h above this are treated as quasi-static plus free
+vibration (see :func:`vbident.integrate.modal_foh_coefficients`); np.inf: none."""
 GEOMETRY_CACHE = 4
 """Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
 
@@ -96,8 +99,8 @@ class Crossing:
     """
 
     def __init__(self, bridge, vehicles: Sequence[Vehicle], sensors: Sequence[Sensor], road=None, *,
-                 dt: float, duration: float | None = None, integrator: str = "newmark",
-                 substeps: int | None = None):
+                 dt: float, duration: float | None = None, integrator: str = "exact",
+                 substeps: int | None = None, quasi_static_above: float = QUASI_STATIC_ABOVE):
         if not vehicles:
             raise ValueError("at least one vehicle is needed")
         if not (np.isfinite(dt) and dt > 0):
@@ -113,6 +116,7 @@ class Crossing:
         self.dt = float(dt)
         self.integrator = integrator
         self.substeps = None if substeps is None else int(substeps)
+        self.quasi_static_above = float(quasi_static_above)
         if duration is None:
             duration = self.default_duration()
         if not (np.isfinite(duration) and duration > 0):
@@ -289,7 +293,26 @@ class Crossing:
         else:
             ust = ast = np.zeros((1, 1, 1))
         c = np.ascontiguousarray
-        if self.integrator == "newmark":
+        if self.integrator == "exact":
+            cb = integrate.modal_foh_coefficients(self.omega, self.zeta, h, self.quasi_static_above)
+            # the free part q = xi - e p of the quasi-static modes (e = 1 / omega^2 on those, else 0),
+            # with p = -N^T F and its rate from the tyre law's rate (F' = -k Delta', Eq. 16)
+            p0 = -np.einsum("bjm,bj->bm", N0, F0)
+            Fd0 = np.where(F0 > 0, -veh.k * (-V0 * np.einsum("bjm,bm->bj", dN0, xi0) - rd0), 0.0)
+            pd0 = -np.einsum("bjm,bj->bm", dN0, V0 * F0) - np.einsum("bjm,bj->bm", N0, Fd0)
+            q0, qd0 = xi0 - cb[8] * p0, xid0 - cb[8] * pd0
+            Phi, G0, G1 = integrate.vehicle_foh_matrices(veh.M, veh.C, veh.K, h)
+            W = np.einsum("brv,bjv->brj", G1, veh.A)
+            Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
+            Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
+            integrate.exact_kernel(
+                self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
+                Phi, G0, G1, c(W), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K), c(veh.gravity),
+                c(veh.pitch_load), axd, c(veh.A), c(veh.k), c(veh.c),
+                c(q0), c(qd0), c(u0), v0, c(F0),
+                self.Ps, self.is_acc, substeps, n_int,
+                resp, forces, ust, ast, record_states)
+        elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
             integrate.newmark_kernel(
