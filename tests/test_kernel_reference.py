@@ -11,12 +11,13 @@ import pytest
 
 from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, iso8608_road
 from vbident.bridge import fe
-from vbident.integrate_reference import _contact_forces, newmark_reference, rk4_reference
+from vbident.integrate_reference import _contact_forces, exact_reference, newmark_reference, rk4_reference
 
 RTOL = 1e-10
 """Agreement required, relative to the largest magnitude of each output channel."""
 
-REFERENCES = {"newmark": ("newmark_kernel", newmark_reference), "rk4": ("rk4_kernel", rk4_reference)}
+REFERENCES = {"newmark": ("newmark_kernel", newmark_reference), "rk4": ("rk4_kernel", rk4_reference),
+              "exact": ("exact_kernel", exact_reference)}
 YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
 LIGHT_HALF_CAR = dict(body_mass=800.0, pitch_inertia=900.0, axle_mass_front=60.0, axle_mass_rear=60.0,
                       k_susp_front=3e4, k_susp_rear=3e4, c_susp_front=2e3, c_susp_rear=2e3,
@@ -28,7 +29,7 @@ LIGHT_HALF_CAR = dict(body_mass=800.0, pitch_inertia=900.0, axle_mass_front=60.0
 def calls(monkeypatch):
     """Replace both kernels by wrappers that record (copies of) their arguments and call through."""
     recorded = {}
-    for kernel in ("newmark_kernel", "rk4_kernel"):
+    for kernel in ("newmark_kernel", "rk4_kernel", "exact_kernel"):
         compiled = getattr(integrate, kernel)
 
         def recording(*args, _compiled=compiled, _kernel=kernel):
@@ -78,8 +79,8 @@ def assert_agree(ours, ref):
         assert np.all(np.abs(a - b) <= atol + RTOL * np.abs(b)), f"{name}: {worst:.3g}"
 
 
-def sdof_crossing(integrator):
-    bridge = BeamBridge(**YY, modes=10, damping_ratio=0.02)
+def sdof_crossing(integrator, modes=10):
+    bridge = BeamBridge(**YY, modes=modes, damping_ratio=0.02)
     car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=27.78)
     sensors = [Sensor("mid", "displacement", 12.5), Sensor("acc", "acceleration", 9.0)]
     # three parameter sets, two speeds: two distinct geometries shared through gidx
@@ -111,7 +112,8 @@ def test_newmark_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, m
     assert slab.quads is not None
     truck = Vehicle("two_axle_3d", {}, speed=15.0, x0=-3.0, y=3.0, acceleration=-3.0)
     sensors = [Sensor("S5", "displacement", 6.0, 4.0), Sensor("A", "acceleration", 4.0, 2.0)]
-    crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3)
+    crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3,
+                        integrator="newmark")
     values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
     ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
     pl, axd, gidx = args[12], args[13], args[7]
@@ -134,6 +136,41 @@ def test_newmark_light_vehicle_lifting_off(calls):
     # the airborne stretches are the same, but for forces at round-off level
     tiny = RTOL * channel_scale(Fr)[None, :, None]
     assert np.all(((Fk == 0) == (Fr == 0)) | (np.maximum(Fk, Fr) <= tiny))
+
+
+# ============================================================================ exact
+@pytest.mark.parametrize("record_states", [True, False])
+def test_exact_sdof_on_a_beam(calls, record_states):
+    """30 modes: the top ones (omega h > pi at 1 ms) take the quasi-static branch."""
+    crossing, values, names = sdof_crossing("exact", modes=30)
+    assert np.any(crossing.omega * crossing.dt > crossing.quasi_static_above)
+    ours, ref, args = simulate_both(calls, crossing, values, names, record_states)
+    assert np.unique(args[8]).size == 2                                      # gidx: two geometries
+    assert np.any(args[2][8] > 0) and np.any(args[2][8] == 0)                # both kinds of mode
+    assert_agree(ours, ref)
+
+
+def test_exact_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, monkeypatch):
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    slab = fe.slab_bridge(fe.SlabModel(modes=8, mesh=(12, 8))).with_damping(0.02)
+    truck = Vehicle("two_axle_3d", {}, speed=15.0, x0=-3.0, y=3.0, acceleration=-3.0)
+    sensors = [Sensor("S5", "displacement", 6.0, 4.0), Sensor("A", "acceleration", 4.0, 2.0)]
+    crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3)
+    values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
+    ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
+    pl, axd = args[19], args[20]
+    assert np.abs(pl[:, None, :] * axd[args[8]]).max() > 1e4                # the pitch load is exercised
+    assert_agree(ours, ref)
+
+
+def test_exact_light_vehicle_lifting_off(calls):
+    crossing, values, names = lift_off_crossing("exact")
+    ours, ref, _ = simulate_both(calls, crossing, values, names)
+    assert_agree(ours, ref)
+    for F in (ours[1], ref[1]):
+        air = F == 0.0
+        assert F.min() >= 0.0 and air.any(axis=2).all()
+        assert np.any(air[:, :, :-1] & (F[:, :, 1:] > 0))                    # and it lands again
 
 
 # ============================================================================ RK4

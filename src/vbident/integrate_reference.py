@@ -231,3 +231,81 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         k4, _ = f(2 * n + 2, step(y, h, k3))
         y = tuple(q + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
                   for q, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4))
+
+
+# ============================================================================ exact (first-order hold)
+def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
+                    Phi, G0, G1, W, Zu, Zv, Minv, C, K, g, pl, axd, A, kt, ct,
+                    xi0, xid0, u0, v0, F0init,
+                    Ps, is_acc, out_every, n_int,
+                    resp, forces, ustore, astore, record_states):
+    """Exact modal and vehicle propagation under first-order-hold forces; same arguments and
+    outputs as :func:`vbident.integrate.exact_kernel`. Fills the outputs in place.
+
+    Over a step the modal force p = -N^T F and the vehicle load f = g + p_x a_x + A^T F are
+    taken linear in time between t_n and t_{n+1}. Each mode's state then advances exactly
+    (coefficients ``cb`` of :func:`vbident.integrate.modal_foh_coefficients`), and so does the
+    vehicles' state z = (u, u_d) (``Phi, G0, G1`` of :func:`vbident.integrate.vehicle_foh_matrices`):
+
+        q_{n+1}   = a11 q_n + a12 q_d_n + b0 p_n + b1 p_{n+1}
+        q_d_{n+1} = a21 q_n + a22 q_d_n + d0 p_n + d1 p_{n+1}
+        z_{n+1}   = Phi z_n + G0 f_n + G1 f_{n+1}
+
+    where q is the modal state less its quasi-static part, xi = q + e p (e = 1 / omega^2 on the
+    modes treated as quasi-static, else 0; for those, xi_d = q_d + e (p_{n+1} - p_n) / h).
+    Everything at t_{n+1} is affine in F = F_{n+1}:
+
+        xi   = xi*   + B1 p,        xi*   = a11 q + a12 q_d + b0 p_n,            B1 = b1 + e
+        xi_d = xi_d* + D1 p,        xi_d* = a21 q + a22 q_d + (d0 - e / h) p_n,  D1 = d1 + e / h
+        z    = z* + W F,            z*    = Phi z_n + G0 f_n + G1 (g + p_x a_x(t_{n+1})),  W = G1 A^T
+
+    so the tyre law (Eq. 16, 18) becomes H F = F0 with
+
+        H  = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N_x B1 N^T),  Zu, Zv = A W_u, A W_v
+        F0 = -k Delta* - c Delta_t*
+
+    solved with lift-off by :func:`_contact_forces` as in the Newmark step. Accelerations at the
+    output times from the equations of motion: xi_dd = p - 2 zeta omega xi_d - omega^2 xi
+    (on quasi-static modes the free part's, -2 zeta omega q_d - omega^2 q).
+    """
+    a11, a12, a21, a22, b0, b1, d0, d1, e, B1, D1, e_h = cb
+    nv = g.shape[1]
+    eye_c = np.eye(kt.shape[1])
+    q, q_d = xi0.copy(), xid0.copy()
+    z = np.concatenate([u0, v0], axis=1)
+    F = F0init.copy()
+    p = -np.einsum("bjm,bj->bm", Nc[gidx, 0], F)
+
+    def record(o, k):
+        xi = q + e * p
+        xi_dd = (1.0 - e * omega**2) * p - 2.0 * zeta * omega * q_d - omega**2 * q
+        load = (g + pl * axd[gidx, k] + np.einsum("bjv,bj->bv", A, F)
+                - np.einsum("bvw,bw->bv", C, z[:, nv:]) - np.einsum("bvw,bw->bv", K, z[:, :nv]))
+        u_dd = np.einsum("bvw,bw->bv", Minv, load)
+        _record(o, xi, xi_dd, z[:, :nv], u_dd, F, Ps, is_acc, resp, forces, ustore, astore, record_states)
+
+    record(0, 0)
+    for n in range(n_int):
+        k = n + 1
+        N, N_x = Nc[gidx, k], dNc[gidx, k]
+        V, r, r_t = Vc[gidx, k], rc[gidx, k], rdc[gidx, k]
+        xi_s = a11 * q + a12 * q_d + b0 * p
+        xi_d_s = a21 * q + a22 * q_d + (d0 - e_h) * p
+        f_n = g + pl * axd[gidx, n] + np.einsum("bjv,bj->bv", A, F)
+        f_1 = g + pl * axd[gidx, k]
+        z_s = (np.einsum("bij,bj->bi", Phi, z) + np.einsum("biv,bv->bi", G0, f_n)
+               + np.einsum("biv,bv->bi", G1, f_1))
+        Delta_s = np.einsum("bjv,bv->bj", A, z_s[:, :nv]) - np.einsum("bjm,bm->bj", N, xi_s) - r
+        Delta_t_s = (np.einsum("bjv,bv->bj", A, z_s[:, nv:]) - np.einsum("bjm,bm->bj", N, xi_d_s)
+                     - V * np.einsum("bjm,bm->bj", N_x, xi_s) - r_t)
+        F0 = -kt * Delta_s - ct * Delta_t_s
+        H = (eye_c + kt[:, :, None] * (Zu + np.einsum("bjm,m,blm->bjl", N, B1, N))
+             + ct[:, :, None] * (Zv + np.einsum("bjm,m,blm->bjl", N, D1, N)
+                                 + V[:, :, None] * np.einsum("bjm,m,blm->bjl", N_x, B1, N)))
+        F = _contact_forces(H, F0)
+        p_old, p = p, -np.einsum("bjm,bj->bm", N, F)
+        q = xi_s + b1 * p
+        q_d = xi_d_s + e_h * p_old + d1 * p
+        z = z_s + np.einsum("bij,bj->bi", W, F)
+        if k % out_every == 0:
+            record(k // out_every, k)
