@@ -425,6 +425,40 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 
 # ============================================================================ exact (first-order hold)
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+
+
+def expm_batched(X: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a stack of small matrices (B, n, n): Higham's scaling and squaring
+    with the [13/13] Pade approximant, vectorised over the stack (scipy's expm loops over it in
+    Python); members are grouped by their number of squarings, from each one's 1-norm."""
+    X = np.asarray(X, dtype=float)
+    out = np.empty_like(X)
+    if X.size == 0:
+        return out
+    norms = np.abs(X).sum(axis=-2).max(axis=-1)
+    squarings = np.where(norms > 0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 5.371920351148152)), 0)
+    squarings = np.maximum(squarings, 0).astype(int)
+    b = _PADE13
+    for s in np.unique(squarings):
+        sel = squarings == s
+        A = X[sel] / 2.0**s
+        eye = np.broadcast_to(np.eye(X.shape[-1]), A.shape)
+        A2 = A @ A
+        A4 = A2 @ A2
+        A6 = A4 @ A2
+        U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
+                 + b[1] * eye)
+        V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+        E = np.linalg.solve(V - U, V + U)
+        for _ in range(s):
+            E = E @ E
+        out[sel] = E
+    return out
+
+
 def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     """Exact one-step coefficients of every modal oscillator under a first-order-hold force.
 
@@ -452,8 +486,6 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     (the quasi-static velocity by the backward difference of p). Returns a (12, m) array
     [a11, a12, a21, a22, b0, b1, d0, d1, e, b1 + e, d1 + e / h, e / h].
     """
-    from scipy.linalg import expm
-
     omega = np.asarray(omega, dtype=float)
     zeta = np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape)
     w = np.where(omega > 0, omega, 1.0)
@@ -463,7 +495,7 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     X[:, 1, 1] = -2.0 * zeta * omega * h
     X[:, 1, 2] = w * h
     X[:, 2, 3] = 1.0
-    E = expm(X)
+    E = expm_batched(X)
     Ga, Gb = E[:, :2, 2], E[:, :2, 3]               # response to p_n / w and to (p_{n+1} - p_n) / w
     qs = (omega * h > quasi_static_above) & (omega > 0)
     forced = np.where(qs, 0.0, 1.0)
@@ -487,8 +519,6 @@ def vehicle_foh_matrices(M, C, K, h):
     scaling velocities by h and loads by h^2 / m (m: the mean diagonal mass). Batched:
     M, C, K (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
     """
-    from scipy.linalg import expm
-
     B, nv, _ = M.shape
     Minv = np.linalg.inv(M)
     n = 4 * nv
@@ -502,7 +532,7 @@ def vehicle_foh_matrices(M, C, K, h):
     s = np.ones((B, n))                              # the balancing similarity, diagonal
     s[:, nv:2 * nv] = h
     s[:, 2 * nv:] = (h * h * nv / np.einsum("bii->b", M))[:, None]
-    E = expm(s[:, :, None] * X / s[:, None, :]) * s[:, None, :] / s[:, :, None]
+    E = expm_batched(s[:, :, None] * X / s[:, None, :]) * s[:, None, :] / s[:, :, None]
     Ga, Gb = E[:, :2 * nv, 2 * nv:3 * nv], E[:, :2 * nv, 3 * nv:]
     return (np.ascontiguousarray(E[:, :2 * nv, :2 * nv]), np.ascontiguousarray(Ga - Gb),
             np.ascontiguousarray(Gb))
@@ -510,7 +540,7 @@ def vehicle_foh_matrices(M, C, K, h):
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
-                 Phi, G0, G1, W, Zu, Zv, Minv, C, K, g, pl, axd, A, kt, ct,
+                 Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                  xi0, xid0, u0, v0, F0init,
                  Ps, is_acc, out_every, n_int,
                  resp, forces, ustore, astore, record_states):
@@ -529,8 +559,9 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
 
     Shapes: omega, zeta (m,); cb (8, m) from :func:`modal_foh_coefficients`; Nc, dNc
     (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
-    (B, 2nv, nv); W = G1 A^T (B, 2nv, nc); Zu, Zv = A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K
-    (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv); A (B, nc, nv); kt, ct (B, nc); initial
+    (B, 2nv, nv); W = G1 A^T, W0 = G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
+    A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv)
+    and ``accelerating`` (bool: any pl axd nonzero); A (B, nc, nv); kt, ct (B, nc); initial
     state xi0, xid0 (B, m), u0, v0 (B, nv), F0init (B, nc); Ps (S, m), is_acc (S,).
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
@@ -540,17 +571,32 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
     nv = g.shape[1]
     S = Ps.shape[0]
     n2 = 2 * nv
-    tzo = np.empty(m)
-    om2 = np.empty(m)
-    pw = np.empty(m)
-    for i in range(m):
-        tzo[i] = 2.0 * zeta[i] * omega[i]
-        om2[i] = omega[i] * omega[i]
-        pw[i] = 1.0 - cb[8, i] * om2[i]
+    a11 = cb[0].copy()
+    a12 = cb[1].copy()
+    a21 = cb[2].copy()
+    a22 = cb[3].copy()
+    b0 = cb[4].copy()
+    b1 = cb[5].copy()
+    d0e = cb[6] - cb[11]                            # d0 - e / h
+    d1 = cb[7].copy()
+    e = cb[8].copy()
+    B1 = cb[9].copy()
+    D1 = cb[10].copy()
+    eh = cb[11].copy()
+    tzo = 2.0 * zeta * omega
+    om2 = omega * omega
+    pw = 1.0 - e * om2                              # 0 on quasi-static modes, else 1
+    any_acc = False
+    any_disp = False
+    for s in range(S):
+        if is_acc[s]:
+            any_acc = True
+        else:
+            any_disp = True
     for b in prange(B):
         gi = gidx[b]
-        xi = xi0[b].copy()
-        xd = xid0[b].copy()
+        q = xi0[b].copy()
+        qd = xid0[b].copy()
         z = np.empty(n2)
         zs = np.empty(n2)
         for r in range(nv):
@@ -559,6 +605,8 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
         p = np.empty(m)
         xs = np.empty(m)
         vs = np.empty(m)
+        xo = np.empty(m)
+        xao = np.empty(m)
         fn = np.empty(nv)
         f1 = np.empty(nv)
         f0 = np.empty(nc)
@@ -571,32 +619,37 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
         tmp = np.empty(nv)
         for j in range(nc):
             F[j] = F0init[b, j]
-        # p_0 = -N_0^T F_0
-        for i in range(m):
+        for i in range(m):                          # p_0 = -N_0^T F_0
             acc = 0.0
             for j in range(nc):
                 acc -= Nc[gi, 0, j, i] * F[j]
             p[i] = acc
         for n in range(n_int + 1):
-            k = n
             if n % out_every == 0:
                 o = n // out_every
-                # Eq. 8, 21: xi'' = p - 2 zeta omega xi' - omega^2 xi at the output time
+                # displacement xi = q + e p; Eq. 8, 21 at the output time:
+                # xi'' = p - 2 zeta omega xi' - omega^2 xi (free part only on quasi-static modes)
+                if any_disp:
+                    for i in range(m):
+                        xo[i] = q[i] + e[i] * p[i]
+                if any_acc:
+                    for i in range(m):
+                        xao[i] = pw[i] * p[i] - tzo[i] * qd[i] - om2[i] * q[i]
                 for s in range(S):
                     acc = 0.0
                     if is_acc[s]:
                         for i in range(m):
-                            acc += Ps[s, i] * (pw[i] * p[i] - tzo[i] * xd[i] - om2[i] * xi[i])
+                            acc += Ps[s, i] * xao[i]
                     else:
                         for i in range(m):
-                            acc += Ps[s, i] * (xi[i] + cb[8, i] * p[i])
+                            acc += Ps[s, i] * xo[i]
                     resp[b, s, o] = acc
                 for j in range(nc):
                     forces[b, j, o] = F[j]
                 if record_states:
                     # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
                     for r in range(nv):
-                        acc = g[b, r] + pl[b, r] * axd[gi, k, r]
+                        acc = g[b, r] + pl[b, r] * axd[gi, n, r]
                         for j in range(nc):
                             acc += A[b, j, r] * F[j]
                         for c in range(nv):
@@ -611,26 +664,28 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
             if n == n_int:
                 break
             k = n + 1
-            # ---- bridge, force-free part of the step: xi* = a11 xi + a12 xi' + b0 p_n
+            # ---- bridge, force-free part: xi* = a11 q + a12 q' + b0 p_n, xi'* likewise
             for i in range(m):
-                x_ = xi[i]
-                v_ = xd[i]
-                xs[i] = cb[0, i] * x_ + cb[1, i] * v_ + cb[4, i] * p[i]
-                vs[i] = cb[2, i] * x_ + cb[3, i] * v_ + (cb[6, i] - cb[11, i]) * p[i]
-            # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1}))
-            for r in range(nv):
-                acc = g[b, r] + pl[b, r] * axd[gi, n, r]
-                for j in range(nc):
-                    acc += A[b, j, r] * F[j]
-                fn[r] = acc
-                f1[r] = g[b, r] + pl[b, r] * axd[gi, k, r]
+                xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
+                vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
+            # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
+            #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})]
             for r in range(n2):
-                acc = 0.0
+                acc = Gg[b, r]
                 for c in range(n2):
                     acc += Phi[b, r, c] * z[c]
-                for c in range(nv):
-                    acc += G0[b, r, c] * fn[c] + G1[b, r, c] * f1[c]
+                for j in range(nc):
+                    acc += W0[b, r, j] * F[j]
                 zs[r] = acc
+            if accelerating:
+                for r in range(nv):
+                    fn[r] = pl[b, r] * axd[gi, n, r]
+                    f1[r] = pl[b, r] * axd[gi, k, r]
+                for r in range(n2):
+                    acc = 0.0
+                    for c in range(nv):
+                        acc += G0[b, r, c] * fn[c] + G1[b, r, c] * f1[c]
+                    zs[r] += acc
             # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
             for j in range(nc):
                 au = 0.0
@@ -642,36 +697,42 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
                 nvv = 0.0
                 dnx = 0.0
                 for i in range(m):
-                    nx += Nc[gi, k, j, i] * xs[i]
-                    nvv += Nc[gi, k, j, i] * vs[i]
+                    nji = Nc[gi, k, j, i]
+                    nx += nji * xs[i]
+                    nvv += nji * vs[i]
                     dnx += dNc[gi, k, j, i] * xs[i]
-                d0 = au - nx - rc[gi, k, j]
-                dd0 = av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j]
-                f0[j] = -kt[b, j] * d0 - ct[b, j] * dd0
-            # ---- condensation: H = I + k (Zu + N b1 N^T) + c (Zv + N d1 N^T + V N' b1 N^T)
+                f0[j] = (-kt[b, j] * (au - nx - rc[gi, k, j])
+                         - ct[b, j] * (av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j]))
+            # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
+            # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l)
             for j in range(nc):
-                for l in range(nc):
+                for l in range(j, nc):
                     e1 = 0.0
                     e2 = 0.0
                     e3 = 0.0
+                    e4 = 0.0
                     for i in range(m):
+                        nj = Nc[gi, k, j, i]
                         nl = Nc[gi, k, l, i]
-                        e1 += Nc[gi, k, j, i] * cb[9, i] * nl
-                        e2 += Nc[gi, k, j, i] * cb[10, i] * nl
-                        e3 += dNc[gi, k, j, i] * cb[9, i] * nl
+                        e1 += nj * B1[i] * nl
+                        e2 += nj * D1[i] * nl
+                        e3 += dNc[gi, k, j, i] * B1[i] * nl
+                        e4 += dNc[gi, k, l, i] * B1[i] * nj
                     H[j, l] = (kt[b, j] * (Zu[b, j, l] + e1)
                                + ct[b, j] * (Zv[b, j, l] + e2 + Vc[gi, k, j] * e3))
+                    if l != j:
+                        H[l, j] = (kt[b, l] * (Zu[b, l, j] + e1)
+                                   + ct[b, l] * (Zv[b, l, j] + e2 + Vc[gi, k, l] * e4))
                 H[j, j] += 1.0
             _contact_forces(H, f0, active, F, work, piv, idx)
-            # ---- the state at t_{n+1}: p = -N^T F, xi = xi* + b1 p, z = z* + W F
+            # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p
             for i in range(m):
                 acc = 0.0
                 for j in range(nc):
                     acc -= Nc[gi, k, j, i] * F[j]
-                p_old = p[i]
+                q[i] = xs[i] + b1[i] * acc
+                qd[i] = vs[i] + eh[i] * p[i] + d1[i] * acc
                 p[i] = acc
-                xi[i] = xs[i] + cb[5, i] * acc
-                xd[i] = vs[i] + cb[11, i] * p_old + cb[7, i] * acc
             for r in range(n2):
                 acc = zs[r]
                 for j in range(nc):

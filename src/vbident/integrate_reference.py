@@ -235,12 +235,14 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 # ============================================================================ exact (first-order hold)
 def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
-                    Phi, G0, G1, W, Zu, Zv, Minv, C, K, g, pl, axd, A, kt, ct,
+                    Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                     xi0, xid0, u0, v0, F0init,
                     Ps, is_acc, out_every, n_int,
                     resp, forces, ustore, astore, record_states):
     """Exact modal and vehicle propagation under first-order-hold forces; same arguments and
-    outputs as :func:`vbident.integrate.exact_kernel`. Fills the outputs in place.
+    outputs as :func:`vbident.integrate.exact_kernel` (whose shortcuts ``W0 = G0 A^T``,
+    ``Gg = (G0 + G1) g`` and ``accelerating`` this reference does not use). Fills the outputs
+    in place.
 
     Over a step the modal force p = -N^T F and the vehicle load f = g + p_x a_x + A^T F are
     taken linear in time between t_n and t_{n+1}. Each mode's state then advances exactly

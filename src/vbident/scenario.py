@@ -29,7 +29,7 @@ from vbident.errors import DataFileError, ScenarioError
 from vbident.road import ISO_N0, ProfileRoad, SmoothRoad, iso8608_road, roughness_of_class
 from vbident.sensors import Sensor
 from vbident.interaction import Motion
-from vbident.simulate import Crossing
+from vbident.simulate import QUASI_STATIC_ABOVE, Crossing
 from vbident.vehicles import KINEMATIC_PARAMETERS, MODELS, Vehicle
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -269,6 +269,7 @@ class SimulationSpec(_Section):
     duration: PosFloat | None = None
     integrator: Literal["exact", "newmark", "rk4"] = "exact"
     substeps: PosInt | None = None
+    quasi_static_above: Annotated[float, Field(gt=0, allow_inf_nan=True)] = QUASI_STATIC_ABOVE  # inf: none
 
 
 class IdentifyParameterSpec(_Section):
@@ -394,7 +395,8 @@ class BuiltScenario:
         sim = self.spec.simulation
         try:
             return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=sim.dt,
-                            duration=sim.duration, integrator=sim.integrator, substeps=sim.substeps)
+                            duration=sim.duration, integrator=sim.integrator, substeps=sim.substeps,
+                            quasi_static_above=sim.quasi_static_above)
         except (ValueError, DataFileError) as exc:
             raise ScenarioError(f"{self.source}: {exc}") from None
 

@@ -132,6 +132,7 @@ class Crossing:
         self.dof_labels = tuple(f"{v.label or f'v{i}'}.{d}" for i, v in enumerate(self.vehicles)
                                 for d in v.spec.dofs)
         self._geometry_cache: dict = {}
+        self._modal_steps: dict = {}
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -294,7 +295,10 @@ class Crossing:
             ust = ast = np.zeros((1, 1, 1))
         c = np.ascontiguousarray
         if self.integrator == "exact":
-            cb = integrate.modal_foh_coefficients(self.omega, self.zeta, h, self.quasi_static_above)
+            if self._modal_steps.get("h") != h:          # they depend on the bridge and h only
+                self._modal_steps = {"h": h, "cb": integrate.modal_foh_coefficients(
+                    self.omega, self.zeta, h, self.quasi_static_above)}
+            cb = self._modal_steps["cb"]
             # the free part q = xi - e p of the quasi-static modes (e = 1 / omega^2 on those, else 0),
             # with p = -N^T F and its rate from the tyre law's rate (F' = -k Delta', Eq. 16)
             p0 = -np.einsum("bjm,bj->bm", N0, F0)
@@ -303,12 +307,15 @@ class Crossing:
             q0, qd0 = xi0 - cb[8] * p0, xid0 - cb[8] * pd0
             Phi, G0, G1 = integrate.vehicle_foh_matrices(veh.M, veh.C, veh.K, h)
             W = np.einsum("brv,bjv->brj", G1, veh.A)
+            W0 = np.einsum("brv,bjv->brj", G0, veh.A)
+            Gg = np.einsum("brv,bv->br", G0 + G1, veh.gravity)
             Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
+            accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
             integrate.exact_kernel(
                 self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
-                Phi, G0, G1, c(W), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K), c(veh.gravity),
-                c(veh.pitch_load), axd, c(veh.A), c(veh.k), c(veh.c),
+                Phi, G0, G1, c(W), c(W0), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
+                c(veh.gravity), c(veh.pitch_load), axd, accelerating, c(veh.A), c(veh.k), c(veh.c),
                 c(q0), c(qd0), c(u0), v0, c(F0),
                 self.Ps, self.is_acc, substeps, n_int,
                 resp, forces, ust, ast, record_states)

@@ -1,0 +1,146 @@
+"""The ``exact`` integrator (the default): its one-step coefficients against closed forms and
+an independent ODE solution, free vibration with no period error and no numerical damping at
+any step, its convergence order on the coupled problem, and the quasi-static split of the
+modes far above the sampling rate.
+
+The whole-crossing comparison of every channel against an independent DOP853 solution of the
+same equations is in tests/test_reference_solver.py."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from vbident import BeamBridge, Crossing, Sensor, Vehicle
+from vbident.integrate import expm_batched, modal_foh_coefficients, vehicle_foh_matrices
+
+YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
+
+
+def one_step(cb, i, x0, v0, p0, p1):
+    a11, a12, a21, a22, b0, b1, d0, d1 = cb[:8, i]
+    return a11 * x0 + a12 * v0 + b0 * p0 + b1 * p1, a21 * x0 + a22 * v0 + d0 * p0 + d1 * p1
+
+
+def test_modal_step_equals_the_closed_form_of_an_undamped_oscillator():
+    """x'' + w^2 x = p0 + (p1 - p0) t / h has, at t = h (Nigam & Jennings):
+    x = x0 cos wh + v0 sin(wh) / w + p0 (1 - cos wh) / w^2 + (p1 - p0) (1 - sin(wh) / (wh)) / w^2."""
+    h = 1e-3
+    omega = np.array([1.0, 30.0, 2e3, 2e4, 1e5])                   # omega h from 1e-3 to 100
+    cb = modal_foh_coefficients(omega, np.zeros(5), h)
+    x0, v0, p0, p1 = 0.3, -2.0, 5.0, -7.0
+    for i, w in enumerate(omega):
+        c, s = np.cos(w * h), np.sin(w * h)
+        x = x0 * c + v0 * s / w + p0 * (1 - c) / w**2 + (p1 - p0) * (1 - s / (w * h)) / w**2
+        v = -x0 * w * s + v0 * c + p0 * s / w + (p1 - p0) * (1 - c) / (w**2 * h)
+        xn, vn = one_step(cb, i, x0, v0, p0, p1)
+        assert xn == pytest.approx(x, rel=1e-11, abs=1e-14 * abs(x0))
+        assert vn == pytest.approx(v, rel=1e-11, abs=1e-14 * abs(v0))
+
+
+@pytest.mark.parametrize("zeta", [0.02, 0.7, 1.0, 1.5, 20.0])
+def test_modal_step_of_damped_modes_against_an_ode_solution(zeta):
+    """Under-, critically and over-damped (Rayleigh damping makes high modes overdamped)."""
+    h = 1e-3
+    omega = np.array([20.0, 800.0, 3e3])
+    cb = modal_foh_coefficients(omega, np.full(3, zeta), h)
+    x0, v0, p0, p1 = 1e-3, 0.2, 40.0, -10.0
+    for i, w in enumerate(omega):
+        def rhs(t, y):
+            return [y[1], p0 + (p1 - p0) * t / h - 2 * zeta * w * y[1] - w * w * y[0]]
+
+        ref = solve_ivp(rhs, (0, h), [x0, v0], method="DOP853", rtol=1e-13, atol=1e-18).y[:, -1]
+        xn, vn = one_step(cb, i, x0, v0, p0, p1)
+        assert xn == pytest.approx(ref[0], rel=1e-9)
+        assert vn == pytest.approx(ref[1], rel=1e-9)
+
+
+def test_free_vibration_has_no_period_error_and_no_numerical_damping_at_any_step():
+    """1000 steps of a mode's free vibration land on cos(omega t) however coarse the step
+    (omega h up to 3, i.e. 2 steps a period), and a damped mode decays as exp(-zeta omega t)."""
+    h = 1e-3
+    omega = np.array([10.0, 300.0, 1500.0, 3000.0])
+    for zeta in (0.0, 0.01):
+        cb = modal_foh_coefficients(omega, np.full(4, zeta), h)
+        x, v = np.ones(4), np.zeros(4)
+        for _ in range(1000):
+            x, v = cb[0] * x + cb[1] * v, cb[2] * x + cb[3] * v
+        t = 1000 * h
+        wd = omega * np.sqrt(1 - zeta**2)
+        exact = np.exp(-zeta * omega * t) * (np.cos(wd * t) + zeta * omega / wd * np.sin(wd * t))
+        np.testing.assert_allclose(x, exact, atol=1e-10)
+
+
+def test_quasi_static_modes_have_no_forced_propagation():
+    h = 1e-3
+    omega = np.array([100.0, 1e4])
+    cb = modal_foh_coefficients(omega, np.zeros(2), h, quasi_static_above=np.pi)
+    assert cb[8, 0] == 0.0 and cb[8, 1] == pytest.approx(1e-8)               # e = 1 / omega^2
+    assert np.all(cb[[4, 5, 6, 7], 1] == 0.0) and np.all(cb[[4, 5, 6, 7], 0] != 0.0)
+    assert cb[9, 1] == pytest.approx(1e-8) and cb[10, 1] == pytest.approx(1e-8 / h)
+
+
+def test_vehicle_step_against_an_ode_solution():
+    """The truck's 7-DOF system under a linearly varying load over one step."""
+    truck = Vehicle("two_axle_3d", {"c_tyre_front": 300.0}, speed=10.0).matrices()
+    h = 1e-3
+    Phi, G0, G1 = vehicle_foh_matrices(truck.M, truck.C, truck.K, h)
+    nv = truck.M.shape[1]
+    rng = np.random.default_rng(0)
+    z0 = np.r_[rng.normal(size=nv) * 1e-3, rng.normal(size=nv) * 0.1]
+    f0, f1 = rng.normal(size=nv) * 1e4, rng.normal(size=nv) * 1e4
+    Minv = np.linalg.inv(truck.M[0])
+
+    def rhs(t, z):
+        f = f0 + (f1 - f0) * t / h
+        return np.r_[z[nv:], Minv @ (f - truck.C[0] @ z[nv:] - truck.K[0] @ z[:nv])]
+
+    ref = solve_ivp(rhs, (0, h), z0, method="DOP853", rtol=1e-13, atol=1e-18).y[:, -1]
+    ours = Phi[0] @ z0 + G0[0] @ f0 + G1[0] @ f1
+    assert np.abs(ours - ref).max() <= 1e-10 * np.abs(ref - z0).max()
+
+
+def test_batched_exponential_matches_scipy():
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(60, 12, 12)) * rng.uniform(1e-3, 30.0, 60)[:, None, None]
+    E = expm_batched(X)
+    for k in range(60):
+        ref = expm(X[k])
+        assert np.abs(E[k] - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def _sdof_crossing(modes, **kw):
+    bridge = BeamBridge(**YY, modes=modes, bottom_fibre=0.8)
+    car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 1e3}, speed=27.78)
+    sensors = [Sensor("d", "displacement", 9.0), Sensor("a", "acceleration", 9.0), Sensor("e", "strain", 9.0)]
+    return Crossing(bridge, [car], sensors, dt=2e-3, **kw)
+
+
+def test_second_order_convergence_on_the_coupled_problem():
+    """Undamped beam, 8 modes: the error against a 64x finer step falls by 4 per halving of
+    the step (first-order hold: second order), in every channel; the first step is already
+    within 0.5 % at this 2 ms step where Newmark is off by tens of percent in acceleration."""
+    fine = _sdof_crossing(8, substeps=64).simulate().responses[0]
+    errors = []
+    for sub in (1, 2, 4):
+        r = _sdof_crossing(8, substeps=sub).simulate().responses[0]
+        errors.append(np.linalg.norm(r - fine, axis=1) / np.linalg.norm(fine, axis=1))
+    errors = np.array(errors)                                                # (step, channel)
+    order = np.log2(errors[:-1] / errors[1:])
+    assert np.all((order > 1.8) & (order < 2.3)), order
+    newmark = _sdof_crossing(8, integrator="newmark").simulate().responses[0]
+    newmark_err = np.linalg.norm(newmark - fine, axis=1) / np.linalg.norm(fine, axis=1)
+    assert np.all(errors[0] < 5e-3) and newmark_err[1] > 0.1, (errors[0], newmark_err)
+
+
+def test_modes_far_above_the_sampling_rate_do_not_alias():
+    """50 modes (top 12 kHz at a 2 ms step): with the quasi-static split the acceleration
+    agrees with a 32x finer step; without it, the modes near a multiple of the sampling rate
+    are driven by the images of the piecewise-linear force and the acceleration is far off."""
+    fine = _sdof_crossing(50, substeps=32).simulate().responses[0]
+    split = _sdof_crossing(50).simulate().responses[0]
+    no_split = _sdof_crossing(50, quasi_static_above=np.inf).simulate().responses[0]
+    err = np.linalg.norm(split - fine, axis=1) / np.linalg.norm(fine, axis=1)
+    err_no = np.linalg.norm(no_split - fine, axis=1) / np.linalg.norm(fine, axis=1)
+    assert np.all(err < 5e-3), err
+    assert err_no[1] > 10 * err[1]
