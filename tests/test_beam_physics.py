@@ -114,6 +114,7 @@ def _midspan_history(integrator, dt, modes=3, substeps=None):
 
 
 @pytest.mark.parametrize("integrator, order, dts", [
+    ("exact", 2.0, (2e-3, 1e-3, 5e-4, 2.5e-4)),
     ("newmark", 2.0, (1e-3, 5e-4, 2.5e-4, 1.25e-4)),
     ("rk4", 4.0, (2e-3, 1e-3, 5e-4)),
 ])
@@ -132,8 +133,8 @@ def test_convergence_order_in_time_step(integrator, order, dts):
 
 
 def test_stiff_mode_set_is_stable_at_1ms():
-    """25 beam modes, the highest near 3 kHz: explicit RK4 at dt = 1 ms blows up, Newmark at
-    1 ms and RK4 with its automatic step agree."""
+    """25 beam modes, the highest near 3 kHz: explicit RK4 at dt = 1 ms blows up, the default
+    (exact) integrator at 1 ms and RK4 with its automatic step agree."""
     bridge = BeamBridge(**YY, modes=25)
     assert bridge.frequencies_hz[-1] > 1000.0
     car = Vehicle("sdof", YY_CAR, speed=V_YY)
@@ -148,7 +149,7 @@ def test_stiff_mode_set_is_stable_at_1ms():
     assert not np.all(np.abs(bad.response("mid")) < 10 * peak)
 
 
-@pytest.mark.parametrize("integrator", ["newmark", "rk4"])
+@pytest.mark.parametrize("integrator", ["exact", "newmark", "rk4"])
 def test_light_vehicle_on_rough_road_lifts_off_and_lands(integrator):
     bridge = BeamBridge(**YY, modes=10, damping_ratio=0.02)
     road = iso8608_road(1024e-6, seed=4)                                    # class D
@@ -164,7 +165,7 @@ def test_light_vehicle_on_rough_road_lifts_off_and_lands(integrator):
     assert F[0] == pytest.approx(300.0 * 9.81 + 300.0 * road.slope(-5.0) * 30.0, rel=1e-6)
     # while airborne nothing holds the mass up: free fall
     a = res.vehicle_accelerations[0, 0]
-    assert np.allclose(a[airborne], -9.81, atol=1e-9 if integrator == "newmark" else 1e-6)
+    assert np.allclose(a[airborne], -9.81, atol=1e-6 if integrator == "rk4" else 1e-9)
 
 
 def test_approach_road_and_several_vehicles_superpose_as_moving_forces():

@@ -44,7 +44,7 @@ def test_half_car_frequencies_and_matrices():
 def test_half_car_crossing_matches_the_independent_solution():
     bridge = BeamBridge(25.0, 3.5e10, 1.3901, 18358.0, modes=10, damping_ratio=0.03)
     v = Vehicle("half_car", HALF_CAR, speed=20.0, x0=-10.0)
-    for integrator in ("newmark", "rk4"):
+    for integrator in ("exact", "newmark", "rk4"):
         res = Crossing(bridge, [v], [Sensor("m", "displacement", 12.5)], dt=1e-3, integrator=integrator).simulate()
         assert res.response("m").min() == pytest.approx(-7.96e-4, rel=2e-3)
 
