@@ -51,7 +51,7 @@ BEAM_40 = dict(length=40.0, youngs_modulus=3.5e10, second_moment=1.15, mass_per_
 
 PLATE = dict(length=12.0, width=8.0, thickness=0.3, youngs_modulus=21e9, density=2300.0, poisson_ratio=0.15)
 """The paper's slab as a Navier plate (all four edges simply supported), concrete E = 21 GPa:
-f_11 = 9.38 Hz; 50 modes reach 273 Hz."""
+f_11 = 9.38 Hz; 50 modes reach 321 Hz."""
 
 
 ROAD_HARMONICS = 200
