@@ -92,8 +92,11 @@ def test_full_scale_truck_ten_parameters(slab):
              "c_susp_front", "c_susp_rear", "k_tyre_front", "k_tyre_rear"]
     cr = Crossing(slab, [truck], S5, iso8608_road(64e-6, seed=1), dt=1e-3)
     measured = cr.simulate().responses[0, [1]]
+    # one start of this search can stop in a wrong basin (seed 1: J = 0.06, truck 10-900 % off);
+    # noise-free data have J = 0 at the answer, so a start reaching 1e-20 ends the restarts
     res = identify(cr, paper_parameters(0, {n: truck.params[n] for n in names}), ["S5_a"], measured,
-                   Settings(optimizer="de", seed=1, population=60, generations=60, stages=3))
+                   Settings(optimizer="de", seed=1, population=60, generations=60, stages=3,
+                            restarts=3, target=1e-20))
     err = {p.name: p.error_pct for p in res.parameters}
     assert max(err.values()) < 2.0, err                      # paper: up to 1.43 %
 

@@ -188,8 +188,8 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
         if fr < f:
             z, f = zr, fr
         agree = sum(1 for x in starts if x - f <= settings.restart_tolerance * max(f, 1e-300))
-        if agree >= 2:                                   # the best basin was found twice
-            break
+        if agree >= 2 or f <= settings.target:           # the best basin was found twice, or the
+            break                                        # fit is as good as asked for
     values = problem.values_of(z)[0]
     std, corr, cov = _uncertainty(problem, z)
     eq27 = problem.eq27(values[None, :])

@@ -10,8 +10,9 @@
   (benchmarks/bench_identify.py, docs/identification.md).
 * ``restarts`` -- the search plus polish repeated from fresh random populations (seeds
   ``seed``, ``seed + 7919``, ...), keeping the best: it stops as soon as two starts agree on the
-  best objective (relative difference <= ``restart_tolerance``: the best basin was found twice)
-  or after ``restarts`` starts. With restarts = 1 (default) a single start, as the paper.
+  best objective (relative difference <= ``restart_tolerance``: the best basin was found twice),
+  when a start reaches ``target``, or after ``restarts`` starts. With restarts = 1 (default) a
+  single start, as the paper.
 * ``polish`` -- a local least-squares polish after the global search: scipy's
   ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
   the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.

@@ -111,7 +111,8 @@ def paper_cases(quick: bool = False) -> list[Case]:
                                                   ("sdof", SDOF, 0.0, 1.0)],
                           identify=ident * 3, settings=dict(population=80, generations=60)))
     cases.append(Case("8", "two-axle truck", [("two_axle_3d", {}, 0.0, ROUTES["R2"])],
-                      identify=[TRUCK_PARAMS], settings=dict(population=60, generations=60),
+                      identify=[TRUCK_PARAMS],
+                      settings=dict(population=60, generations=60, restarts=3, target=1e-20),
                       responses=("acceleration",) if quick else ("acceleration", "deflection", "strain")))
     for rc in (() if quick else ("good", "average", "poor")):
         cases.append(Case("9", rc, sd, road_class=rc, identify=ident))
