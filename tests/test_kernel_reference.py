@@ -158,15 +158,16 @@ def test_exact_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, mon
     crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3)
     values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
     ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
-    pl, axd = args[21], args[22]
-    assert args[23]                                                          # accelerating
+    pl, axd = args[24], args[25]
+    assert args[26]                                                          # accelerating
     assert np.abs(pl[:, None, :] * axd[args[8]]).max() > 1e4                # the pitch load is exercised
     assert_agree(ours, ref)
 
 
 def test_exact_light_vehicle_lifting_off(calls):
     crossing, values, names = lift_off_crossing("exact")
-    ours, ref, _ = simulate_both(calls, crossing, values, names)
+    ours, ref, args = simulate_both(calls, crossing, values, names)
+    assert np.all(args[9][:, :, 0] >= 0) and np.any(args[10] != 0)             # it enters mid-record
     assert_agree(ours, ref)
     for F in (ours[1], ref[1]):
         air = F == 0.0

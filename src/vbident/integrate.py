@@ -538,8 +538,96 @@ def vehicle_foh_matrices(M, C, K, h):
             np.ascontiguousarray(Gb))
 
 
+def kink_corrections(omega, zeta, h, e, x, V, dN, x_start, x_end):
+    """What the first-order hold misses when a wheel enters or leaves the bridge inside a step.
+
+    At the support the wheel's modal force p_i = -N_i(x_j(t)) F_j has a kink: its slope jumps
+    by s_i = -V_j dN'_i F_j (dN' the jump of the shape's slope along the path: N'(x_start+) on
+    entry, -N'(x_end-) on exit). A kink at t_n + tau inside the step is not a knot of the hold.
+    For a mode advanced exactly under the hold (e_i = 0) the difference between the true force
+    and the hold is a hat on the step, apex at tau; its response at t_{n+1} is
+
+        dq = V dN' F [(1 - tau / h) R(h) - R(h - tau)],  R(t): the response to a unit ramp,
+
+    For a quasi-static mode (e_i > 0) the kink is an impulse on its free part (velocity jump
+    -s / omega^2 at t_n + tau), propagated freely over h - tau:
+
+        dq = V dN' F g(h - tau) / omega^2,  g(t): the free response to a unit initial velocity.
+
+    ``x, V, dN`` (G, T, nc[, m]) are the wheel positions, speeds and shape slopes on the step
+    grid. Returns ``step`` (G, nc, 2) int64, the step n of each wheel's entry (0) and exit (1),
+    -1 if none, and ``kx, kv`` (G, nc, 2, m), so that at that step the free part gets
+    ``q += kx F_j(t_n)``, ``q' += kv F_j(t_n)``.
+    """
+    G, T, nc = x.shape
+    m = omega.size
+    step = np.full((G, nc, 2), -1, dtype=np.int64)
+    kx = np.zeros((G, nc, 2, m))
+    kv = np.zeros((G, nc, 2, m))
+    events = []
+    for g in range(G):
+        for j in range(nc):
+            xs = x[g, :, j]
+            for which, bound in ((0, x_start), (1, x_end)):
+                if which == 0:
+                    hit = np.flatnonzero((xs[:-1] < bound) & (xs[1:] >= bound))
+                else:
+                    hit = np.flatnonzero((xs[:-1] <= bound) & (xs[1:] > bound))
+                if not hit.size:
+                    continue
+                n = int(hit[0])
+                tau = h * (bound - xs[n]) / (xs[n + 1] - xs[n])
+                jump = dN[g, n + 1, j] if which == 0 else -dN[g, n, j]
+                events.append((g, j, which, n, min(max(tau, 0.0), h), V[g, n + 1 if which == 0 else n, j] * jump))
+    if not events:
+        return step, kx, kv
+    tau = np.array([ev[4] for ev in events])
+    om = np.tile(omega, tau.size)
+    ze = np.tile(np.broadcast_to(zeta, omega.shape), tau.size)
+    rest = np.repeat(h - tau, m)
+    # coefficients over the remaining time h - tau (and over h) for every event and mode
+    c_r = _coefficients_over(om, ze, rest)
+    c_h = _coefficients_over(omega, np.broadcast_to(zeta, omega.shape), np.full(m, h))
+    R_h_x, R_h_v = h * c_h[5], h * c_h[7]                       # ramp response over h
+    R_r_x, R_r_v = rest * c_r[5], rest * c_r[7]                 # ramp response over h - tau
+    g_x, g_v = c_r[1], c_r[3]                                   # free response to unit velocity
+    w2 = np.where(omega > 0, omega, 1.0) ** 2
+    qs = np.tile(e > 0, tau.size)
+    frac = np.repeat(1.0 - tau / h, m)
+    ex = np.where(qs, g_x / np.tile(w2, tau.size), frac * np.tile(R_h_x, tau.size) - R_r_x)
+    ev_ = np.where(qs, g_v / np.tile(w2, tau.size), frac * np.tile(R_h_v, tau.size) - R_r_v)
+    ex, ev_ = ex.reshape(tau.size, m), ev_.reshape(tau.size, m)
+    for k, (g, j, which, n, _, vjump) in enumerate(events):
+        step[g, j, which] = n
+        kx[g, j, which] = vjump * ex[k]
+        kv[g, j, which] = vjump * ev_[k]
+    return step, kx, kv
+
+
+def _coefficients_over(omega, zeta, duration):
+    """:func:`modal_foh_coefficients` rows for a duration per entry (no quasi-static split)."""
+    omega = np.asarray(omega, dtype=float)
+    zeta = np.asarray(zeta, dtype=float)
+    duration = np.asarray(duration, dtype=float)
+    w = np.where(omega > 0, omega, 1.0)
+    X = np.zeros((omega.size, 4, 4))
+    X[:, 0, 1] = omega * duration
+    X[:, 1, 0] = -omega * duration
+    X[:, 1, 1] = -2.0 * zeta * omega * duration
+    X[:, 1, 2] = w * duration
+    X[:, 2, 3] = 1.0
+    E = expm_batched(X)
+    out = np.zeros((8, omega.size))
+    out[0], out[1], out[2], out[3] = E[:, 0, 0], E[:, 0, 1] / w, E[:, 1, 0] * w, E[:, 1, 1]
+    out[5], out[7] = E[:, 0, 3] / w**2, E[:, 1, 3] / w
+    zero = duration <= 0                                     # nothing left: identity, no response
+    out[:, zero] = 0.0
+    out[0, zero] = out[3, zero] = 1.0
+    return out
+
+
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
+def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
                  Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                  xi0, xid0, u0, v0, F0init,
                  Ps, is_acc, out_every, n_int,
@@ -557,7 +645,11 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
     H = I + k (Zu + N b1 N^T) + c (Zv + N d1 N^T + V N' b1 N^T), solved with lift-off.
     Accelerations at the output times come from the equations of motion.
 
-    Shapes: omega, zeta (m,); cb (8, m) from :func:`modal_foh_coefficients`; Nc, dNc
+    A wheel entering or leaving the bridge inside a step adds the correction of
+    :func:`kink_corrections` (``ev_step`` (G, nc, 2), ``ev_kx, ev_kv`` (G, nc, 2, m)) to the
+    force-free state of that step.
+
+    Shapes: omega, zeta (m,); cb (12, m) from :func:`modal_foh_coefficients`; Nc, dNc
     (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
     (B, 2nv, nv); W = G1 A^T, W0 = G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
     A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv)
@@ -668,6 +760,13 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
             for i in range(m):
                 xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
                 vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
+            # ---- a wheel entering or leaving the bridge inside this step (kink_corrections)
+            for j in range(nc):
+                for w_ in range(2):
+                    if ev_step[gi, j, w_] == n:
+                        for i in range(m):
+                            xs[i] += ev_kx[gi, j, w_, i] * F[j]
+                            vs[i] += ev_kv[gi, j, w_, i] * F[j]
             # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
             #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})]
             for r in range(n2):

@@ -234,7 +234,7 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 
 # ============================================================================ exact (first-order hold)
-def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
+def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
                     Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                     xi0, xid0, u0, v0, F0init,
                     Ps, is_acc, out_every, n_int,
@@ -253,7 +253,9 @@ def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
         q_d_{n+1} = a21 q_n + a22 q_d_n + d0 p_n + d1 p_{n+1}
         z_{n+1}   = Phi z_n + G0 f_n + G1 f_{n+1}
 
-    where q is the modal state less its quasi-static part, xi = q + e p (e = 1 / omega^2 on the
+    plus, in the step where a wheel enters or leaves the bridge, the correction of
+    :func:`vbident.integrate.kink_corrections` (``ev_step, ev_kx, ev_kv``) on the force-free
+    modal state, where q is the modal state less its quasi-static part, xi = q + e p (e = 1 / omega^2 on the
     modes treated as quasi-static, else 0; for those, xi_d = q_d + e (p_{n+1} - p_n) / h).
     Everything at t_{n+1} is affine in F = F_{n+1}:
 
@@ -293,6 +295,10 @@ def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx,
         V, r, r_t = Vc[gidx, k], rc[gidx, k], rdc[gidx, k]
         xi_s = a11 * q + a12 * q_d + b0 * p
         xi_d_s = a21 * q + a22 * q_d + (d0 - e_h) * p
+        # a wheel entering (w = 0) or leaving (w = 1) the bridge inside this step
+        hit = ev_step[gidx] == n                                 # (B, nc, 2)
+        xi_s = xi_s + np.einsum("bjw,bjwm,bj->bm", hit, ev_kx[gidx], F)
+        xi_d_s = xi_d_s + np.einsum("bjw,bjwm,bj->bm", hit, ev_kv[gidx], F)
         f_n = g + pl * axd[gidx, n] + np.einsum("bjv,bj->bv", A, F)
         f_1 = g + pl * axd[gidx, k]
         z_s = (np.einsum("bij,bj->bi", Phi, z) + np.einsum("biv,bv->bi", G0, f_n)

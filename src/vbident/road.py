@@ -64,6 +64,9 @@ def roughness_of_class(name: str) -> float:
 class SmoothRoad:
     """A perfectly smooth road: r = 0 everywhere."""
 
+    bandwidth = 0.0
+    """Highest spatial frequency of the profile (cycle/m)."""
+
     def elevation(self, x) -> np.ndarray:
         return np.zeros_like(np.asarray(x, dtype=float))
 
@@ -121,6 +124,11 @@ class HarmonicRoad:
         return self._apply(x, np.sin, -2.0 * np.pi * self.wavenumbers)
 
     @property
+    def bandwidth(self) -> float:
+        """Highest spatial frequency of the profile (cycle/m)."""
+        return float(np.max(self.wavenumbers)) if np.size(self.wavenumbers) else 0.0
+
+    @property
     def variance(self) -> float:
         """Variance of the profile over all x (sum of A_k^2 / 2)."""
         return float(0.5 * np.sum(self.amplitudes**2))
@@ -176,6 +184,11 @@ class ProfileRoad:
         self.x, self.z, self.source = x, z, source
         self._spline = CubicSpline(x, z)
         self._dspline = self._spline.derivative()
+
+    @property
+    def bandwidth(self) -> float:
+        """Highest spatial frequency the stations resolve (cycle/m): half over the smallest spacing."""
+        return float(0.5 / np.min(np.diff(self.x)))
 
     def _check(self, x):
         x = np.asarray(x, dtype=float)

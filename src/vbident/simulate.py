@@ -37,6 +37,11 @@ INTEGRATORS = ("exact", "newmark", "rk4")
 QUASI_STATIC_ABOVE = np.pi
 """``exact`` integrator: modes with omega h above this are treated as quasi-static plus free
 vibration (see :func:`vbident.integrate.modal_foh_coefficients`); np.inf: none."""
+ROAD_PHASE_PER_STEP = 0.3
+"""``exact`` integrator, default substeps: enough internal steps that the road's shortest
+wavelength under the fastest wheel advances by at most this phase (rad) per step,
+2 pi n_max V_max h <= 0.3 (the contact forces are held linear over a step: their error is
+second order in that phase)."""
 GEOMETRY_CACHE = 4
 """Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
 
@@ -92,10 +97,15 @@ class Crossing:
     road : road profile (default smooth).
     dt : output sample interval (s).
     duration : simulated time (s); default until the last wheel has left the bridge.
-    integrator : ``"newmark"`` (default; average acceleration, unconditionally stable) or
-        ``"rk4"`` (the paper's; internal step chosen for stability).
-    substeps : internal steps per output step; default 1 for Newmark and the smallest stable
-        number for RK4.
+    integrator : ``"exact"`` (default; every mode and the vehicles advanced exactly under
+        contact forces held linear over a step, see docs/model.md), ``"newmark"`` (average
+        acceleration, unconditionally stable) or ``"rk4"`` (the paper's; internal step chosen for
+        stability).
+    substeps : internal steps per output step; default: for ``exact`` enough that the road's
+        shortest wavelength advances at most ``ROAD_PHASE_PER_STEP`` rad per step (1 on a
+        smooth road), 1 for Newmark, the smallest stable number for RK4.
+    quasi_static_above : ``exact`` only: modes with omega h above this are quasi-static plus
+        free vibration (default pi, the step's Nyquist rate; ``np.inf``: none).
     """
 
     def __init__(self, bridge, vehicles: Sequence[Vehicle], sensors: Sequence[Sensor], road=None, *,
@@ -257,6 +267,11 @@ class Crossing:
         if self.integrator == "rk4" and substeps is None:
             h = rk4_stable_step(self.omega, self.zeta, veh, geometry_on(self.time)[0])
             substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
+        if self.integrator == "exact" and substeps is None:
+            n_road = float(getattr(self.road, "bandwidth", 0.0))
+            if n_road > 0:
+                v_max = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
+                substeps = max(1, int(np.ceil(2 * np.pi * n_road * v_max * self.dt / ROAD_PHASE_PER_STEP - 1e-9)))
         substeps = substeps or 1
         h = self.dt / substeps
         n_int = (self.n_out - 1) * substeps
@@ -312,8 +327,10 @@ class Crossing:
             Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
+            ev_step, ev_kx, ev_kv = integrate.kink_corrections(
+                self.omega, self.zeta, h, cb[8], geo.x, geo.V, geo.dN, self.bridge.x_start, self.bridge.x_end)
             integrate.exact_kernel(
-                self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx,
+                self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv,
                 Phi, G0, G1, c(W), c(W0), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
                 c(veh.gravity), c(veh.pitch_load), axd, accelerating, c(veh.A), c(veh.k), c(veh.c),
                 c(q0), c(qd0), c(u0), v0, c(F0),
