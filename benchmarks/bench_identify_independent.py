@@ -3,8 +3,8 @@ test).
 
 The "measured" responses come from the independent DOP853 solver tests/reference_vbi.py at
 vbident's 1 ms output times; vbident identifies with dt = 1 ms, the integrator given (with its
-default substeps) and the documented optimiser defaults (``Settings()``), bounds 0.1x-10x, initial
-one third of the truth. The cases are those of tests/test_identify_independent.py:
+default substeps) and the documented optimiser defaults (``Settings()``; the half car with
+``restarts = 3``, as its test), bounds 0.1x-10x, initial one third of the truth. The cases are those of tests/test_identify_independent.py:
 
 * ``issue``: the issue's table. The paper's SDOF (M, K, C) on the 12 m slab as a 5-mode beam,
   smooth road, station x = 5 m, from the displacement and from the acceleration; the half car of
@@ -55,8 +55,12 @@ DATA = {
 """Independent data (crossing, measured) of each case, computed once."""
 
 
+HALF_CAR_SETTINGS = Settings(restarts=3)
+"""As the half-car test: restarts until the best basin is found twice (docs/identification.md)."""
+
+
 def cases(which: str):
-    """(label, data, true values, unknowns, sensors) per row."""
+    """(label, data, true values, unknowns, sensors[, settings]) per row; default Settings()."""
     out = []
     if which in ("issue", "all"):
         out += [("SDOF 5 modes smooth, displacement", "SDOF 5 modes, smooth", ti.SDOF, tuple(ti.SDOF),
@@ -64,12 +68,12 @@ def cases(which: str):
                 ("SDOF 5 modes smooth, acceleration", "SDOF 5 modes, smooth", ti.SDOF, tuple(ti.SDOF),
                  ("acceleration",)),
                 ("half car smooth, acc + disp", "half car, smooth", vc.HALF_CAR, ti.HALF_CAR_UNKNOWNS,
-                 ti.HALF_CAR_SENSORS)]
+                 ti.HALF_CAR_SENSORS, HALF_CAR_SETTINGS)]
     if which in ("test", "all"):
         out += [(f"SDOF 10 modes class B, {ch}", "SDOF 10 modes, class B", ti.SDOF, tuple(ti.SDOF), (ch,))
                 for ch in ti.CHANNELS]
         out += [("half car class B, acc + disp", "half car, class B", vc.HALF_CAR, ti.HALF_CAR_UNKNOWNS,
-                 ti.HALF_CAR_SENSORS),
+                 ti.HALF_CAR_SENSORS, HALF_CAR_SETTINGS),
                 ("truck 9 param., road to 2.83 c/m", "truck, road to 2.83 c/m", vc.PAPER_TRUCK, ti.TRUCK_NINE,
                  ("S5_a",)),
                 ("truck 9 param., road to 4 c/m", "truck, road to 4 c/m", vc.PAPER_TRUCK, ti.TRUCK_NINE,
@@ -87,11 +91,13 @@ def main() -> None:
     args = ap.parse_args()
     integrators = args.integrator or ["newmark", "exact"]
     data: dict = {}
-    print("# identification errors (%) on independent data (tests/reference_vbi.py), dt = 1 ms, Settings();")
+    print("# identification errors (%) on independent data (tests/reference_vbi.py), dt = 1 ms, Settings()")
+    print("# (half car: restarts = 3);")
     print("# sub: internal steps per 1 ms (the integrator's default); misfit: worst normalised RMS")
     print("# difference between vbident's simulation of the true vehicle and the data, channels used")
     print(f"{'case':36s} {'integrator':10s} {'sub':>3s} {'misfit':>9s}  errors (%)")
-    for label, key, true, unknowns, sensors in cases(args.cases):
+    for label, key, true, unknowns, sensors, *settings in cases(args.cases):
+        settings = settings[0] if settings else Settings()
         if key not in data:
             t0 = time.perf_counter()
             data[key] = DATA[key]()
@@ -104,11 +110,11 @@ def main() -> None:
             misfit = ti.own_misfit(model, measured)[rows]
             substeps = model.simulate().substeps
             t0 = time.perf_counter()
-            res = identify(model, ti.paper_parameters(true, unknowns), list(sensors), measured[rows], Settings())
+            res = identify(model, ti.paper_parameters(true, unknowns), list(sensors), measured[rows], settings)
             seconds = time.perf_counter() - t0
             err = "  ".join(f"{SHORT.get(p.name, p.name)} {p.error_pct:.3g}" for p in res.parameters)
             print(f"{label:36s} {integrator:10s} {substeps:3d} {max(misfit):9.2e}  {err}   "
-                  f"[{res.evaluations} sim., {seconds:.1f} s]", flush=True)
+                  f"[{res.evaluations} sim., {len(res.starts)} start(s), {seconds:.1f} s]", flush=True)
 
 
 if __name__ == "__main__":

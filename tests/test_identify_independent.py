@@ -7,7 +7,8 @@ tolerances, accelerations from the equations of motion) -- sampled at vbident's 
 times; vbident identifies with what a user gets by default: the default integrator
 (``exact``), dt = 1 ms, the optimiser's documented defaults (``Settings()``: DE, population 40,
 40 generations, 3 stages, least-squares polish; docs/identification.md), bounds 0.1x-10x the true
-values and initial population around one third of them (the paper's Section 3).
+values and initial population around one third of them (the paper's Section 3). The half car
+adds the documented restarts: single starts find its best basin four times in five.
 
 Cases (bridge and vehicle data from tests/vbi_cases.py, shared with the reference-solver tests):
 
@@ -154,12 +155,15 @@ def test_half_car_six_parameters_on_independent_data():
     On a smooth road (the issue's case) the body is excited only by the deck's deflection and
     the springs are close to unidentifiable: a 1 % change of a spring moves the responses by
     1-2e-4 (normalised), so the exact integrator's 6.8e-4 misfit in acceleration already puts the
-    pitch inertia 330 % and the springs 3-43 % off (benchmarks/bench_identify_independent.py);
-    a road is what real crossings have."""
+    springs 3-18 % and the pitch inertia 4 % off, from the best of three starts
+    (benchmarks/bench_identify_independent.py); a road is what real crossings have."""
     crossing, measured = half_car_case(class_b_road())
     assert np.all(own_misfit(crossing, measured) > 1e-8)
+    # one single start in five (optimiser seeds 1-5) stops in another basin (J = 3.6e-3 against
+    # 2.2e-6, pitch inertia 460 % off): restarts, as docs/identification.md advises for a
+    # multimodal problem, until the best basin has been found twice (8 seeds of 8 then agree)
     res = identify(crossing, paper_parameters(vc.HALF_CAR, HALF_CAR_UNKNOWNS), list(HALF_CAR_SENSORS), measured,
-                   Settings())
+                   Settings(restarts=3))
     err = errors(res)
     assert max(err.values()) < 0.5, err
 
