@@ -169,42 +169,35 @@ def test_half_car_six_parameters_on_independent_data():
 
 
 # ----------------------------------------------------------------------------- 3. 3D truck
-def test_full_scale_truck_on_a_plate_nine_parameters():
-    """The paper's two-axle truck (Table 8's parameters) on route R2 (y = 2 m, off the centre
-    line) of the paper's slab as a Navier plate (12 m x 8 m x 0.3 m, concrete E = 21 GPa, every
-    edge simply supported, so the shapes depend on y; 20 modes up to 131 Hz), 10 m/s, class B
-    road; the acceleration at S5 (6, 4) alone, as Table 8. Nine of the ten parameters, within
-    1 %; the roll inertia keeps its nominal value.
+def test_full_scale_truck_on_a_plate_ten_parameters():
+    """The paper's two-axle truck (Table 8's ten parameters) on route R2 (y = 2 m, off the
+    centre line) of the paper's slab as a Navier plate (12 m x 8 m x 0.3 m, concrete E = 21 GPa,
+    every edge simply supported, so the shapes depend on y; 20 modes up to 131 Hz), 10 m/s,
+    class B road; the acceleration at S5 (6, 4) alone, as Table 8: all ten within 1 %.
 
-    Why not the roll inertia: the road is the same under both wheel paths (docs/model.md), so
-    the body rolls only with the deck's twist under the wheels -- slowly (the crossing takes
-    1.8 s), far below the deck's modes, so the roll follows the twist quasi-statically and its
-    inertia barely matters. Measured here: a 10 % change of the roll inertia changes the S5
-    acceleration by 0.022 % (on the paper's 210 GPa slab as a plate, 7e-5 % per 1 %), a
-    thirteenth of the 0.28 % misfit between the exact integrator at 1 ms and the reference (the
-    assertion below), so no 1 ms model can tell it to 1 %; identified with the other nine it
-    comes out 2.8 % off (benchmarks/bench_identify_independent.py --cases test). The paper
-    recovers it from its own model's data, where the discretisation cancels.
+    The roll inertia is the weakest: the road is the same under both wheel paths
+    (docs/model.md), so the body rolls only with the deck's slow twist under the wheels; +10 %
+    of roll inertia moves the S5 acceleration by 0.022 %, a third of the 0.07 % misfit left
+    between vbident at 1 ms (two automatic substeps for the road) and the reference (asserted
+    below: the data carry it, but weakly). Identified: 0.69 % off, the other nine within 0.07 %.
 
     Road: class B with the 0.01-2.83 cycle/m cut-offs (REFERENCES.md lists both 0.01-4 and
     0.011-2.83 in use; wavelengths below 0.35 m are bridged by a real tyre's footprint). With
-    4 cycle/m the profile carries 40 Hz at 10 m/s, which the exact integrator's first-order hold
-    resolves to O((2 pi 40 Hz h)^2) -- 0.25 rad per step, inside the 0.3 that its automatic
-    substeps allow -- and the pitch inertia and front suspension estimates drift to 0.9-1.0 %
-    (the same benchmark)."""
+    4 cycle/m the nine others stay within 0.23 % and the roll inertia drifts to 3.5 %
+    (benchmarks/bench_identify_independent.py --cases test)."""
     truck = vc.PAPER_TRUCK
     crossing, measured = truck_case(n_max=2.83)
     misfit = own_misfit(crossing, measured)[0]
-    # the roll inertia is below what 1 ms can resolve: +10 % moves the response by a fraction of
-    # the integrator's own misfit
+    assert misfit < 1.5e-3, misfit                      # independent data: nothing cancels,
+    assert misfit > 1e-5, misfit                        # but no discretisation error either
     nominal = np.array([[truck["roll_inertia"]], [1.1 * truck["roll_inertia"]]])
     r = crossing.simulate(nominal, names=[(0, "roll_inertia")], record_states=False).responses[:, 0]
     roll_effect = np.linalg.norm(r[1] - r[0]) / np.linalg.norm(r[0])
-    assert roll_effect < misfit / 5, (roll_effect, misfit)
-    res = identify(crossing, paper_parameters(truck, TRUCK_NINE), ["S5_a"], measured, Settings())
+    assert misfit / 10 < roll_effect < misfit, (roll_effect, misfit)
+    res = identify(crossing, paper_parameters(truck, TRUCK_PARAMS), ["S5_a"], measured, Settings())
     err = errors(res)
     assert max(err.values()) < 1.0, err
-    assert not any(p.poorly_identified for p in res.parameters)
+    assert max(v for k, v in err.items() if k != "roll_inertia") < 0.2, err
 
 
 # ----------------------------------------------------------------------------- 4. noise

@@ -37,11 +37,12 @@ INTEGRATORS = ("exact", "newmark", "rk4")
 QUASI_STATIC_ABOVE = np.pi
 """``exact`` integrator: modes with omega h above this are treated as quasi-static plus free
 vibration (see :func:`vbident.integrate.modal_foh_coefficients`); np.inf: none."""
-ROAD_PHASE_PER_STEP = 0.3
-"""``exact`` integrator, default substeps: enough internal steps that the road's shortest
-wavelength under the fastest wheel advances by at most this phase (rad) per step,
-2 pi n_max V_max h <= 0.3 (the contact forces are held linear over a step: their error is
-second order in that phase)."""
+ROAD_PHASE_PER_STEP = 0.15
+"""``exact`` integrator, default substeps when an acceleration is measured: enough internal
+steps that the road's shortest wavelength under the fastest wheel advances by at most this
+phase (rad) per step, 2 pi n_max V_max h <= 0.15 (the contact forces are held linear over a
+step: their error is second order in that phase, and it is the acceleration that carries the
+road's high-frequency content; displacement and strain are within 0.05 % with one step)."""
 GEOMETRY_CACHE = 4
 """Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
 
@@ -101,9 +102,10 @@ class Crossing:
         contact forces held linear over a step, see docs/model.md), ``"newmark"`` (average
         acceleration, unconditionally stable) or ``"rk4"`` (the paper's; internal step chosen for
         stability).
-    substeps : internal steps per output step; default: for ``exact`` enough that the road's
-        shortest wavelength advances at most ``ROAD_PHASE_PER_STEP`` rad per step (1 on a
-        smooth road), 1 for Newmark, the smallest stable number for RK4.
+    substeps : internal steps per output step; default: for ``exact`` with an acceleration
+        sensor, enough that the road's shortest wavelength advances at most
+        ``ROAD_PHASE_PER_STEP`` rad per step (else 1), 1 for Newmark, the smallest stable
+        number for RK4.
     quasi_static_above : ``exact`` only: modes with omega h above this are quasi-static plus
         free vibration (default pi, the step's Nyquist rate; ``np.inf``: none).
     """
@@ -267,7 +269,7 @@ class Crossing:
         if self.integrator == "rk4" and substeps is None:
             h = rk4_stable_step(self.omega, self.zeta, veh, geometry_on(self.time)[0])
             substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
-        if self.integrator == "exact" and substeps is None:
+        if self.integrator == "exact" and substeps is None and bool(np.any(self.is_acc)):
             n_road = float(getattr(self.road, "bandwidth", 0.0))
             if n_road > 0:
                 v_max = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
