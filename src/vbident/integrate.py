@@ -96,6 +96,23 @@ def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
 
 
 @njit(cache=True, inline="always")
+def _write_outputs(resp, forces, b, o, Ps, is_acc, disp, accel, F):
+    """Output sample o of member b: each sensor's shape row times the modal displacements
+    (displacement and strain sensors) or accelerations (accelerometers); the contact forces."""
+    for s in range(Ps.shape[0]):
+        acc = 0.0
+        if is_acc[s]:
+            for i in range(Ps.shape[1]):
+                acc += Ps[s, i] * accel[i]
+        else:
+            for i in range(Ps.shape[1]):
+                acc += Ps[s, i] * disp[i]
+        resp[b, s, o] = acc
+    for j in range(F.shape[0]):
+        forces[b, j, o] = F[j]
+
+
+@njit(cache=True, inline="always")
 def _contact_forces(H, f0, active, F, work, piv, idx):
     """The contact forces of one implicit step, H F = f0 with lift-off (Eq. 18, F >= 0), by an
     active set: every wheel starts in contact; wheels whose force comes out tensile are released
@@ -184,17 +201,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         idx = np.empty(nc, dtype=np.int64)
         af = np.empty(nv)
         # ---- record t = 0
-        for s in range(S):
-            acc = 0.0
-            if is_acc[s]:
-                for i in range(m):
-                    acc += Ps[s, i] * xa[i]
-            else:
-                for i in range(m):
-                    acc += Ps[s, i] * xi[i]
-            resp[b, s, 0] = acc
-        for j in range(nc):
-            forces[b, j, 0] = F0init[b, j]
+        _write_outputs(resp, forces, b, 0, Ps, is_acc, xi, xa, F0init[b])
         if record_states:
             for r in range(nv):
                 ustore[b, r, 0] = u[r]
@@ -275,17 +282,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 v[r] = vvp[r] + gdt * acc
             if k % out_every == 0:
                 o = k // out_every
-                for s in range(S):
-                    acc = 0.0
-                    if is_acc[s]:
-                        for i in range(m):
-                            acc += Ps[s, i] * xa[i]
-                    else:
-                        for i in range(m):
-                            acc += Ps[s, i] * xi[i]
-                    resp[b, s, o] = acc
-                for j in range(nc):
-                    forces[b, j, o] = F[j]
+                _write_outputs(resp, forces, b, o, Ps, is_acc, xi, xa, F)
                 if record_states:
                     for r in range(nv):
                         ustore[b, r, o] = u[r]
@@ -372,17 +369,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 _rk4_rhs(b, gi, 2 * n, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
                          xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
                 o = n // out_every
-                for s in range(S):
-                    acc = 0.0
-                    if is_acc[s]:
-                        for i in range(m):
-                            acc += Ps[s, i] * k1[1, i]
-                    else:
-                        for i in range(m):
-                            acc += Ps[s, i] * xi[i]
-                    resp[b, s, o] = acc
-                for j in range(nc):
-                    forces[b, j, o] = F[j]
+                _write_outputs(resp, forces, b, o, Ps, is_acc, xi, k1[1], F)
                 if record_states:
                     for r in range(nv):
                         ustore[b, r, o] = u[r]
@@ -459,6 +446,19 @@ def expm_batched(X: np.ndarray) -> np.ndarray:
     return out
 
 
+def _modal_exponentials(omega, zeta, duration):
+    """exp of each mode's augmented system (balanced state (omega xi, xi'), force p / w, force
+    increment) over its duration (Van Loan); returns E (m, 4, 4) and the scale w (m,)."""
+    w = np.where(omega > 0, omega, 1.0)
+    X = np.zeros((omega.size, 4, 4))
+    X[:, 0, 1] = omega * duration
+    X[:, 1, 0] = -omega * duration
+    X[:, 1, 1] = -2.0 * zeta * omega * duration
+    X[:, 1, 2] = w * duration
+    X[:, 2, 3] = 1.0
+    return expm_batched(X), w
+
+
 def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     """Exact one-step coefficients of every modal oscillator under a first-order-hold force.
 
@@ -488,14 +488,7 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     """
     omega = np.asarray(omega, dtype=float)
     zeta = np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape)
-    w = np.where(omega > 0, omega, 1.0)
-    X = np.zeros((omega.size, 4, 4))
-    X[:, 0, 1] = omega * h
-    X[:, 1, 0] = -omega * h
-    X[:, 1, 1] = -2.0 * zeta * omega * h
-    X[:, 1, 2] = w * h
-    X[:, 2, 3] = 1.0
-    E = expm_batched(X)
+    E, w = _modal_exponentials(omega, zeta, np.full(omega.shape, float(h)))
     Ga, Gb = E[:, :2, 2], E[:, :2, 3]               # response to p_n / w and to (p_{n+1} - p_n) / w
     qs = (omega * h > quasi_static_above) & (omega > 0)
     forced = np.where(qs, 0.0, 1.0)
@@ -606,18 +599,9 @@ def kink_corrections(omega, zeta, h, e, x, V, dN, x_start, x_end):
 
 def _coefficients_over(omega, zeta, duration):
     """:func:`modal_foh_coefficients` rows for a duration per entry (no quasi-static split)."""
-    omega = np.asarray(omega, dtype=float)
-    zeta = np.asarray(zeta, dtype=float)
     duration = np.asarray(duration, dtype=float)
-    w = np.where(omega > 0, omega, 1.0)
-    X = np.zeros((omega.size, 4, 4))
-    X[:, 0, 1] = omega * duration
-    X[:, 1, 0] = -omega * duration
-    X[:, 1, 1] = -2.0 * zeta * omega * duration
-    X[:, 1, 2] = w * duration
-    X[:, 2, 3] = 1.0
-    E = expm_batched(X)
-    out = np.zeros((8, omega.size))
+    E, w = _modal_exponentials(np.asarray(omega, dtype=float), np.asarray(zeta, dtype=float), duration)
+    out = np.zeros((8, duration.size))
     out[0], out[1], out[2], out[3] = E[:, 0, 0], E[:, 0, 1] / w, E[:, 1, 0] * w, E[:, 1, 1]
     out[5], out[7] = E[:, 0, 3] / w**2, E[:, 1, 3] / w
     zero = duration <= 0                                     # nothing left: identity, no response
@@ -727,17 +711,7 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                 if any_acc:
                     for i in range(m):
                         xao[i] = pw[i] * p[i] - tzo[i] * qd[i] - om2[i] * q[i]
-                for s in range(S):
-                    acc = 0.0
-                    if is_acc[s]:
-                        for i in range(m):
-                            acc += Ps[s, i] * xao[i]
-                    else:
-                        for i in range(m):
-                            acc += Ps[s, i] * xo[i]
-                    resp[b, s, o] = acc
-                for j in range(nc):
-                    forces[b, j, o] = F[j]
+                _write_outputs(resp, forces, b, o, Ps, is_acc, xo, xao, F)
                 if record_states:
                     # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
                     for r in range(nv):
