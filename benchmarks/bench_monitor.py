@@ -2,7 +2,7 @@
 accuracy of our identification against the Moses B-WIM baseline (prints; not a test).
 
     python benchmarks/bench_monitor.py [N_EVENTS] [--basic] [--one-template] [--starts=N] [--scheduler]
-                                       [--unknown-road]
+                                       [--unknown-road] [--integrator=NAME]
 
 Default (200 events): one template per axle configuration (two- and three-axle trucks, chosen
 by the detected axle count, wheelbase and tandem spacing from the detected spacings), ten and
@@ -11,9 +11,10 @@ inertia, load position ``cg_shift``), DE 40 x 30 + polish, up to four starts.
 ``--basic``: the first version's budget -- body and wheel masses, suspension stiffnesses and
 load position, DE 20 x 15, one start. ``--one-template``: every truck fitted with the two-axle
 template (the paper's simplification for the field test). ``--starts=N``: at most N starts
-instead of four. ``--unknown-road``: every event rides its own random profile of the
-bridge's class, unknown to the identification (which assumes the scenario's). ``--scheduler``: the same code
-against a separate ``dask scheduler`` process and two ``dask worker`` processes on loopback,
+instead of four. ``--integrator=NAME``: the scenario's integrator (default vbident's,
+``exact``). ``--unknown-road``: every event rides its own random profile of the bridge's
+class, unknown to the identification (which assumes the scenario's). ``--scheduler``: the
+same code against a separate ``dask scheduler`` process and two ``dask worker`` processes on loopback,
 for the events/min of the remote mode.
 
 The paper's slab (50 modes), deflection and strain at S2, S5 and midspan of route R4's side;
@@ -194,6 +195,9 @@ def scenario_text(argv) -> str:
     starts = [a.split("=", 1)[1] for a in argv if a.startswith("--starts=")]
     if starts:
         text = text.replace("restarts = 4", f"restarts = {int(starts[0])}")
+    integrator = [a.split("=", 1)[1] for a in argv if a.startswith("--integrator=")]
+    if integrator:
+        text = text.replace("[simulation]\n", f"[simulation]\nintegrator = \"{integrator[0]}\"\n")
     return text
 
 
