@@ -342,3 +342,31 @@ def test_a_template_without_an_identified_mass_is_refused_before_any_work(tmp_pa
     assert "template vehicles[1] (three_axle_3d) identifies ['k_susp_rear', 'pitch_inertia'] -- no mass" in r.output
     assert "identify at least one of ['body_mass', 'wheel_mass_front', 'wheel_mass_rear']" in r.output
     assert not (tmp_path / "r.sqlite").exists()
+
+
+def test_traffic_and_monitor_use_the_scenarios_integrator(site, tmp_path, monkeypatch):
+    """[simulation] integrator, substeps and quasi_static_above reach every crossing the
+    traffic generator and the monitor build (they once took the library default instead)."""
+    from vbident.monitor import run, traffic
+    from vbident.scenario import load_scenario
+    scen_path, events = site
+    scen = tmp_path / "bridge.toml"
+    scen.write_text(scen_path.read_text().replace("[simulation]\n", '[simulation]\nintegrator = "newmark"\nsubsteps = 2\n'))
+    import vbident.simulate
+    seen = []
+    real = vbident.simulate.Crossing
+
+    def make(*a, **kw):
+        seen.append((kw.get("integrator"), kw.get("substeps")))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(vbident.simulate, "Crossing", make)       # the monitor imports it late
+    monkeypatch.setattr(traffic, "Crossing", make)
+    traffic.generate_traffic(tmp_path / "ev", load_scenario(scen), 1, seed=5, lanes=[2.0], speeds=(15.0, 15.0),
+                             road_classes=("A",), two_vehicle_share=0.0, bridge_id="t")
+    event = sorted((tmp_path / "ev").glob("*.json"))[0]
+    n_traffic = len(seen)
+    out = run.process_event(str(event), str(scen))
+    assert out["status"] == "done", out
+    assert n_traffic >= 1 and len(seen) > n_traffic
+    assert set(seen) == {("newmark", 2)}, set(seen)

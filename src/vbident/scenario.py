@@ -391,12 +391,17 @@ class BuiltScenario:
     road: Any
     sensors: tuple[Sensor, ...]
 
+    def integration(self) -> dict:
+        """The scenario's ``[simulation]`` choices of integrator, as ``Crossing`` keywords (every
+        crossing built from the scenario, also by the monitor and the traffic generator)."""
+        sim = self.spec.simulation
+        return dict(integrator=sim.integrator, substeps=sim.substeps, quasi_static_above=sim.quasi_static_above)
+
     def crossing(self) -> Crossing:
         sim = self.spec.simulation
         try:
             return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=sim.dt,
-                            duration=sim.duration, integrator=sim.integrator, substeps=sim.substeps,
-                            quasi_static_above=sim.quasi_static_above)
+                            duration=sim.duration, **self.integration())
         except (ValueError, DataFileError) as exc:
             raise ScenarioError(f"{self.source}: {exc}") from None
 

@@ -81,7 +81,7 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
                                 y=info.lane_y, label=f"v{i}"))
     duration = float(event.time[-1])
     crossing = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.spec.simulation.dt,
-                        duration=duration)
+                        duration=duration, **built.integration())
     missing = [s for s in spec.sensors if s not in event.names]
     if missing:
         raise VbidentError(f"event {event_path!r}: channels: {missing} missing (the event has {list(event.names)})")

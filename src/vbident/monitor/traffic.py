@@ -95,7 +95,7 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
         level = float(rng.uniform(*noise))
         road_seed = int(rng.integers(0, 2**31))
         road = iso8608_road(roughness_of_class(rc), seed=road_seed) if road_classes else built.road
-        cr = Crossing(built.bridge, vehicles, built.sensors, road, dt=dt)
+        cr = Crossing(built.bridge, vehicles, built.sensors, road, dt=dt, **built.integration())
         data = add_noise(cr.simulate(record_states=False).responses[0], level, seed=int(rng.integers(0, 2**31)))
         eid = f"{bridge_id}-{k:05d}"
         ev = event_from_arrays(eid, bridge_id, start + timedelta(minutes=3 * k), 1.0 / dt, names, data,
