@@ -769,28 +769,37 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                 nx = 0.0
                 nvv = 0.0
                 dnx = 0.0
-                for i in range(m):
-                    nji = Nc[gi, k, j, i]
-                    nx += nji * xs[i]
-                    nvv += nji * vs[i]
-                    dnx += dNc[gi, k, j, i] * xs[i]
+                if ct[b, j] != 0.0:
+                    for i in range(m):
+                        nji = Nc[gi, k, j, i]
+                        nx += nji * xs[i]
+                        nvv += nji * vs[i]
+                        dnx += dNc[gi, k, j, i] * xs[i]
+                else:
+                    for i in range(m):
+                        nx += Nc[gi, k, j, i] * xs[i]
                 f0[j] = (-kt[b, j] * (au - nx - rc[gi, k, j])
                          - ct[b, j] * (av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j]))
             # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
-            # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l)
+            # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
+            # the damper terms only where a tyre has a damper -- the paper's trucks have none)
             for j in range(nc):
                 for l in range(j, nc):
                     e1 = 0.0
                     e2 = 0.0
                     e3 = 0.0
                     e4 = 0.0
-                    for i in range(m):
-                        nj = Nc[gi, k, j, i]
-                        nl = Nc[gi, k, l, i]
-                        e1 += nj * B1[i] * nl
-                        e2 += nj * D1[i] * nl
-                        e3 += dNc[gi, k, j, i] * B1[i] * nl
-                        e4 += dNc[gi, k, l, i] * B1[i] * nj
+                    if ct[b, j] != 0.0 or ct[b, l] != 0.0:
+                        for i in range(m):
+                            nj = Nc[gi, k, j, i]
+                            nl = Nc[gi, k, l, i]
+                            e1 += nj * B1[i] * nl
+                            e2 += nj * D1[i] * nl
+                            e3 += dNc[gi, k, j, i] * B1[i] * nl
+                            e4 += dNc[gi, k, l, i] * B1[i] * nj
+                    else:
+                        for i in range(m):
+                            e1 += Nc[gi, k, j, i] * B1[i] * Nc[gi, k, l, i]
                     H[j, l] = (kt[b, j] * (Zu[b, j, l] + e1)
                                + ct[b, j] * (Zv[b, j, l] + e2 + Vc[gi, k, j] * e3))
                     if l != j:
