@@ -145,6 +145,7 @@ class Crossing:
                                 for d in v.spec.dofs)
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
+        self._kink_cache: list = []
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -329,8 +330,7 @@ class Crossing:
             Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
-            ev_step, ev_kx, ev_kv = integrate.kink_corrections(
-                self.omega, self.zeta, h, cb[8], geo.x, geo.V, geo.dN, self.bridge.x_start, self.bridge.x_end)
+            ev_step, ev_kx, ev_kv = self._kinks(geo, h, cb[8])
             integrate.exact_kernel(
                 self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv,
                 Phi, G0, G1, c(W), c(W0), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
@@ -366,6 +366,18 @@ class Crossing:
             vehicle_accelerations=ast if record_states else None,
             parameter_names=tuple((int(a), str(b)) for a, b in names), parameter_values=values_arr,
             substeps=substeps)
+
+    def _kinks(self, geo: ContactGeometry, h: float, e: np.ndarray):
+        """:func:`vbident.integrate.kink_corrections` of a contact geometry: they depend on the
+        geometry and the step only, so an identification's repeated calls reuse them (kept
+        beside the geometry cache, as many entries)."""
+        for entry in self._kink_cache:
+            if entry[0] is geo and entry[1] == h:
+                return entry[2]
+        kinks = integrate.kink_corrections(self.omega, self.zeta, h, e, geo.x, geo.V, geo.dN,
+                                           self.bridge.x_start, self.bridge.x_end)
+        self._kink_cache = ([(geo, h, kinks)] + self._kink_cache)[:GEOMETRY_CACHE]
+        return kinks
 
     def geometry(self) -> ContactGeometry:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
