@@ -164,9 +164,28 @@ def _print_result(result, console) -> None:
         console.print(line)
     console.print(f"(std from the residual Jacobian at the optimum; 'poorly identified': std above "
                   f"{100 * POORLY_IDENTIFIED:.0f} % of the value)")
+    post = result.posterior
+    if post is not None:
+        table = Table(title=f"posterior: {post.walkers} walkers x {post.steps} steps (burn {post.burn}), "
+                            f"acceptance {post.acceptance_fraction:.2f}, {post.effective_samples:.0f} effective samples, "
+                            f"{post.elapsed_s:.1f} s")
+        for col in ("vehicle", "parameter", "mean", "median", "std", "2.5 %", "97.5 %", "tau (steps)"):
+            table.add_column(col, justify="left" if col == "parameter" else "right")
+        for i, p in enumerate(result.parameters):
+            table.add_row(str(p.vehicle), p.name, f"{p.posterior_mean:.6g}", f"{p.posterior_median:.6g}",
+                          f"{p.posterior_std:.3g}", f"{p.interval95[0]:.6g}", f"{p.interval95[1]:.6g}",
+                          f"{post.autocorrelation_time[i]:.3g}")
+        console.print(table)
+        for g in result.gross_weight:
+            lo, hi = g["interval95_N"]
+            console.print(f"gross vehicle weight {g['label']}: 95 % interval {lo / 1e3:.2f} - {hi / 1e3:.2f} kN")
+        for w in post.warnings:
+            console.print(f"[bold yellow]posterior warning:[/] {w}")
+    else:
+        console.print("(interval95 in the result: value +- 1.96 std, linearised; --posterior samples it)")
 
 
-def _run_identification(built, measured_values, settings, console):
+def _run_identification(built, measured_values, settings, console, posterior=None):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from vbident.identify import identify
@@ -180,6 +199,10 @@ def _run_identification(built, measured_values, settings, console):
         def progress(best):
             bar.update(task, advance=1, description=f"global search, best J = {best:.3e}")
         result = identify(crossing, spec.parameter_list(), spec.sensors, measured_values, settings, progress)
+    if posterior is not None:
+        from vbident.identify import attach_posterior
+        with console.status(f"sampling the posterior ({posterior.steps} steps)"):
+            result = attach_posterior(result, posterior)
     return crossing, result
 
 
@@ -192,6 +215,9 @@ def identify(
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG: measured vs reconstructed responses and convergence"),
     optimizer: Optional[str] = typer.Option(None, "--optimizer", help="override \\[identify] optimizer: ga or de"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override \\[identify] seed"),
+    posterior: Optional[bool] = typer.Option(None, "--posterior/--no-posterior",
+                                             help="sample the posterior (emcee) after the fit; "
+                                                  "overrides \\[identify] posterior"),
 ) -> None:
     """Identify the \\[identify] parameters from measured responses (paper Section 3)."""
     import json
@@ -214,6 +240,7 @@ def identify(
     spec = built.spec.identify
     try:
         settings = spec.settings(optimizer=optimizer, seed=seed)
+        posterior_settings = spec.posterior_settings(enabled=posterior, seed=seed)
     except ValueError as exc:
         _fail(f"{scenario}: identify: {exc}")
     crossing = built.crossing()
@@ -224,7 +251,7 @@ def identify(
         data = read_measured_csv(measured, spec.sensors, crossing.time, kinds=kinds)
     for w in caught:
         typer.echo(f"warning: {w.message}", err=True)
-    crossing, result = _run_identification(built, data.values, settings, console)
+    crossing, result = _run_identification(built, data.values, settings, console, posterior_settings)
     output.write_text(json.dumps(result.to_dict(), indent=2))
     _print_result(result, Console())
     typer.echo(f"wrote {output}")
@@ -237,6 +264,12 @@ def identify(
         channels = [(n, k, data.values[i], rec.responses[0, sel[i]]) for i, (n, k) in enumerate(zip(spec.sensors, kinds))]
         plot_identification(plot, crossing.time, channels, result.history.best, title=str(scenario.name))
         typer.echo(f"wrote {plot}")
+        if result.posterior is not None:
+            from vbident.identify import corner_plot
+            corner_path = plot.with_name(plot.stem + "_corner.png")
+            corner_plot(corner_path, result.posterior, truths=[p.true for p in result.parameters],
+                        title=f"{scenario.name}: posterior")
+            typer.echo(f"wrote {corner_path}")
 
 
 @app.command()

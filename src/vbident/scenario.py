@@ -306,13 +306,30 @@ class IdentifySpec(_Section):
     initial_spread: PosFloat | None = None
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None
+    continuation: list[PosFloat] | None = None
+    posterior: bool = False
+    posterior_steps: Annotated[int, Field(ge=10)] | None = None
+    posterior_walkers: Annotated[int, Field(ge=4)] | None = None
+    posterior_burn: Annotated[int, Field(ge=0)] | None = None
     parameters: list[IdentifyParameterSpec] = Field(min_length=1)
+
+    _POSTERIOR_KEYS = ("posterior", "posterior_steps", "posterior_walkers", "posterior_burn")
 
     def settings(self, **overrides):
         from vbident.identify import Settings
-        given = self.model_dump(exclude={"sensors", "parameters"}, exclude_none=True)
+        given = self.model_dump(exclude={"sensors", "parameters", *self._POSTERIOR_KEYS}, exclude_none=True)
         given.update({k: v for k, v in overrides.items() if v is not None})
         return Settings(**given)
+
+    def posterior_settings(self, enabled: bool | None = None, seed: int | None = None):
+        """PosteriorSettings when the posterior is asked for (``posterior = true`` or the
+        command line's ``--posterior``), else None."""
+        from vbident.identify import PosteriorSettings
+        if not (self.posterior if enabled is None else enabled):
+            return None
+        given = {k: getattr(self, f"posterior_{k}") for k in ("steps", "walkers", "burn")
+                 if getattr(self, f"posterior_{k}") is not None}
+        return PosteriorSettings(seed=seed if seed is not None else (self.seed or 1), **given)
 
     def parameter_list(self):
         from vbident.identify import Parameter
@@ -595,6 +612,7 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
         try:
             spec.identify.parameter_list()
             spec.identify.settings()
+            spec.identify.posterior_settings()
         except ValueError as exc:
             problems.append(f"{source}: identify: {exc}")
     if problems:

@@ -25,14 +25,16 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from vbident.identify.optimize import OPTIMIZERS, Settings, Trace, global_search, jacobian, polish
+from vbident.identify.optimize import (OPTIMIZERS, Settings, Trace, continuation_search, global_search, jacobian,
+                                      polish)
+from vbident.identify.posterior import Posterior, PosteriorSettings, corner_plot, sample_posterior
 from vbident.identify.problem import IdentificationProblem, Parameter
 
 POORLY_IDENTIFIED = 0.10
 """Relative standard deviation above which a parameter is flagged as poorly identified."""
 
 __all__ = ["identify", "IdentificationResult", "IdentificationProblem", "Parameter", "Settings",
-           "OPTIMIZERS", "POORLY_IDENTIFIED"]
+           "PosteriorSettings", "Posterior", "attach_posterior", "corner_plot", "OPTIMIZERS", "POORLY_IDENTIFIED"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,10 @@ class IdentifiedParameter:
     initial: float | None
     true: float | None
     log_space: bool
+    interval95: tuple[float, float] = (np.nan, np.nan)   # 2.5 and 97.5 % (posterior) or value +- 1.96 std
+    posterior_mean: float | None = None
+    posterior_median: float | None = None
+    posterior_std: float | None = None
 
     @property
     def relative_std(self) -> float:
@@ -78,6 +84,13 @@ class IdentificationResult:
     gross_weight: tuple[dict, ...]
     history: Trace = field(repr=False)
     starts: tuple[float, ...] = ()          # best objective of each start (``Settings.restarts``)
+    posterior: Posterior | None = field(default=None, repr=False)
+    fit_state: dict | None = field(default=None, repr=False, compare=False)   # for attach_posterior
+
+    @property
+    def interval95_from(self) -> str:
+        """'posterior' (sampled percentiles) or 'jacobian' (value +- 1.96 std, linearised)."""
+        return "posterior" if self.posterior is not None else "jacobian"
 
     def value(self, vehicle: int, name: str) -> float:
         for p in self.parameters:
@@ -91,7 +104,10 @@ class IdentificationResult:
         for p in self.parameters:
             d = {"vehicle": p.vehicle, "name": p.name, "value": p.value, "lower": p.lower, "upper": p.upper,
                  "std": p.std, "relative_std": p.relative_std, "poorly_identified": p.poorly_identified,
-                 "log_space": p.log_space}
+                 "log_space": p.log_space, "interval95": list(p.interval95)}
+            if p.posterior_mean is not None:
+                d.update(posterior_mean=p.posterior_mean, posterior_median=p.posterior_median,
+                         posterior_std=p.posterior_std)
             if p.initial is not None:
                 d["initial"] = p.initial
             if p.true is not None:
@@ -100,6 +116,7 @@ class IdentificationResult:
             params.append(d)
         return {
             "parameters": params,
+            "interval95_from": self.interval95_from,
             "correlation": self.correlation.tolist(),
             "objective": self.objective,
             "objective_eq27": self.eq27,
@@ -110,6 +127,7 @@ class IdentificationResult:
                                                               if k != "optimizer"}},
             "gross_vehicle_weight": list(self.gross_weight),
             "starts": list(self.starts),
+            **({"posterior": self.posterior.diagnostics()} if self.posterior is not None else {}),
             "history": {"best_objective": self.history.best, "evaluations": self.history.evaluations,
                         "phase": self.history.phase},
         }
@@ -132,8 +150,10 @@ def _uncertainty(problem: IdentificationProblem, z: np.ndarray):
     return std, np.nan_to_num(corr, nan=0.0), cov
 
 
-def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.ndarray) -> tuple[dict, ...]:
-    """Gross vehicle weight per vehicle (N) with its standard deviation by linear propagation."""
+def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.ndarray,
+                   posterior: Posterior | None = None) -> tuple[dict, ...]:
+    """Gross vehicle weight per vehicle (N) with its standard deviation by linear propagation
+    and its 95 % interval (from the posterior samples when there are any, else +- 1.96 std)."""
     crossing = problem.crossing
     out = []
     for i, v in enumerate(crossing.vehicles):
@@ -152,7 +172,16 @@ def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.n
                 e[k] += h
                 grad[k] = (weight(e) - w0) / h
         var = float(grad @ cov @ grad) if np.all(np.isfinite(cov)) else np.inf
-        entry = {"vehicle": i, "label": v.label or f"v{i}", "value_N": w0, "std_N": float(np.sqrt(max(var, 0.0)))}
+        std = float(np.sqrt(max(var, 0.0)))
+        entry = {"vehicle": i, "label": v.label or f"v{i}", "value_N": w0, "std_N": std,
+                 "interval95_N": [w0 - 1.96 * std, w0 + 1.96 * std]}
+        if posterior is not None:
+            S = posterior.samples
+            S = S[np.linspace(0, S.shape[0] - 1, min(S.shape[0], 4000)).astype(int)]
+            w = np.array([weight(row) for row in S])
+            entry["interval95_N"] = [float(x) for x in np.percentile(w, [2.5, 97.5])]
+            entry["posterior_mean_N"] = float(w.mean())
+            entry["posterior_std_N"] = float(w.std(ddof=1))
         mine = [k for k, (vi, _) in enumerate(problem.names) if vi == i]
         if all(problem.parameters[k].true is not None for k in mine):
             w_true = weight(np.array([p.true if p.true is not None else values[k]
@@ -165,10 +194,13 @@ def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.n
 
 def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], measured: np.ndarray,
              settings: Settings | None = None,
-             progress: Callable[[float], None] | None = None) -> IdentificationResult:
+             progress: Callable[[float], None] | None = None,
+             posterior: PosteriorSettings | bool | None = None) -> IdentificationResult:
     """Identify ``parameters`` of the crossing's vehicles from ``measured`` (S, T) responses of
     ``sensors`` on ``crossing.time``. ``progress(best_objective)`` is called every generation.
-    The crossing's nominal vehicles supply every parameter that is not identified."""
+    The crossing's nominal vehicles supply every parameter that is not identified.
+    ``posterior`` (True or PosteriorSettings): sample the posterior after the fit
+    (posterior.py); the intervals then come from it."""
     settings = settings or Settings()
     t0 = time.perf_counter()
     problem = IdentificationProblem(crossing, list(parameters), list(sensors), measured)
@@ -177,14 +209,20 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
     # (log-)range), as the paper starts from one third of the true values
     z0 = np.array([p.to_z(p.initial) if p.initial is not None else 0.5 for p in problem.parameters])
     starts: list[float] = []
+    optima: list[tuple[np.ndarray, float]] = []
     z, f = None, np.inf
     for r in range(int(settings.restarts)):
-        zr, fr = global_search(problem, replace(settings, seed=settings.seed + 7919 * r), z0, trace, progress)
-        if settings.polish:
+        start = replace(settings, seed=settings.seed + 7919 * r)
+        if settings.continuation:
+            zr, fr = continuation_search(problem, start, z0, trace, progress)
+        else:
+            zr, fr = global_search(problem, start, z0, trace, progress)
+        if settings.polish and not settings.continuation:
             zp, fp = polish(problem, settings, zr, trace)
             if fp <= fr:
                 zr, fr = zp, fp
         starts.append(float(fr))
+        optima.append((np.asarray(zr, dtype=float), float(fr)))
         if fr < f:
             z, f = zr, fr
         agree = sum(1 for x in starts if x - f <= settings.restart_tolerance * max(f, 1e-300))
@@ -194,10 +232,40 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
     std, corr, cov = _uncertainty(problem, z)
     eq27 = problem.eq27(values[None, :])
     identified = tuple(IdentifiedParameter(p.vehicle, p.name, float(values[i]), float(std[i]), p.lower, p.upper,
-                                           p.initial, p.true, bool(p.log))
+                                           p.initial, p.true, bool(p.log),
+                                           interval95=(float(values[i] - 1.96 * std[i]),
+                                                       float(values[i] + 1.96 * std[i])))
                        for i, p in enumerate(problem.parameters))
-    return IdentificationResult(
+    result = IdentificationResult(
         parameters=identified, correlation=corr, objective=float(f),
         eq27={s: float(e) for s, e in zip(sensors, eq27)}, evaluations=problem.evaluations,
         elapsed_s=time.perf_counter() - t0, settings=settings, sensors=tuple(sensors),
-        gross_weight=_gross_weights(problem, values, cov), history=trace, starts=tuple(starts))
+        gross_weight=_gross_weights(problem, values, cov), history=trace, starts=tuple(starts),
+        fit_state={"problem": problem, "z": z, "cov": cov, "optima": optima})
+    if posterior:
+        ps = posterior if isinstance(posterior, PosteriorSettings) else PosteriorSettings(seed=settings.seed)
+        result = attach_posterior(result, ps)
+    return result
+
+
+def attach_posterior(result: IdentificationResult, settings: PosteriorSettings | None = None) -> IdentificationResult:
+    """The result with the posterior sampled around its optimum (posterior.py): interval95,
+    posterior mean, median and std of every parameter and of the gross weights, and the
+    sampler's diagnostics. Needs a result of :func:`identify` in this process."""
+    state = result.fit_state
+    if state is None:
+        raise ValueError("attach_posterior needs the result of identify() in this process (its fit state)")
+    t0 = time.perf_counter()
+    problem, z, cov = state["problem"], state["z"], state["cov"]
+    settings = settings or PosteriorSettings(seed=result.settings.seed)
+    dv = np.array([p.dvalue_dz(z[i]) for i, p in enumerate(problem.parameters)])
+    cov_z = cov / np.outer(dv, dv) if np.all(np.isfinite(cov)) else np.full_like(cov, np.inf)
+    post = sample_posterior(problem, z, cov_z, settings, others=state["optima"])
+    params = tuple(replace(p, interval95=(float(post.interval95[i, 0]), float(post.interval95[i, 1])),
+                           posterior_mean=float(post.mean[i]), posterior_median=float(post.median[i]),
+                           posterior_std=float(post.std[i]))
+                   for i, p in enumerate(result.parameters))
+    values = np.array([p.value for p in result.parameters])
+    return replace(result, parameters=params, posterior=post,
+                   gross_weight=_gross_weights(problem, values, cov, post),
+                   evaluations=problem.evaluations, elapsed_s=result.elapsed_s + time.perf_counter() - t0)

@@ -13,6 +13,16 @@
   best objective (relative difference <= ``restart_tolerance``: the best basin was found twice),
   when a start reaches ``target``, or after ``restarts`` starts. With restarts = 1 (default) a
   single start, as the paper.
+* ``continuation`` -- frequency continuation (the multiscale strategy of full-waveform
+  inversion): with cutoffs ``(f_1, f_2, ...)`` (Hz, ascending) the global search runs on the
+  responses low-passed at f_1, where the objective has few, wide basins (a wheel-hop or
+  bridge frequency met a little off does not yet cost anything), and the polish then follows
+  the optimum through each wider band and finally the full record. Without it an oscillating
+  residual has a narrow basin per resonance: on the paper's truck from deflection the
+  wheel-hop basin in k_tyre_front is +-10 % wide in a range of 100x, and the search stops at
+  J ~ 1e-3 with errors of 2-900 %; with the ladder 4, 5, 6, 7, 8, 10, 12, 14, 17, 20, 25 Hz
+  four of six seeds reach J ~ 1e-27 (docs/identification.md). Each start of ``restarts``
+  runs the whole ladder.
 * ``polish`` -- a local least-squares polish after the global search: scipy's
   ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
   the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.
@@ -43,11 +53,12 @@ class Settings:
     stage_tolerance: float = 1e-3
     target: float = 0.0
     polish: bool = True
-    polish_iterations: int = 60
+    polish_iterations: int = 200
     initial_spread: float = 0.15
     seed: int = 1
     restarts: int = 1
     restart_tolerance: float = 1e-3
+    continuation: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.optimizer not in OPTIMIZERS:
@@ -63,6 +74,13 @@ class Settings:
             raise ValueError(f"restarts must be >= 1, got {self.restarts!r}")
         if not self.restart_tolerance >= 0:
             raise ValueError(f"restart_tolerance must be >= 0, got {self.restart_tolerance!r}")
+        cuts = tuple(float(c) for c in self.continuation)
+        if any(not (np.isfinite(c) and c > 0) for c in cuts) or any(b <= a for a, b in zip(cuts, cuts[1:])):
+            raise ValueError(f"continuation must be positive cutoff frequencies (Hz) in ascending order, "
+                             f"got {list(self.continuation)!r}")
+        object.__setattr__(self, "continuation", cuts)
+        if cuts and not self.polish:
+            raise ValueError("continuation needs polish = true (the polish carries the optimum from band to band)")
 
 
 @dataclass
@@ -129,6 +147,22 @@ def global_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
     return best_z, best_f
 
 
+def continuation_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
+                        progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, float]:
+    """Global search on the lowest band of ``settings.continuation``, then a polish on each
+    wider band and on the full record (the objective returned is the full record's)."""
+    bands = list(settings.continuation) + [None]
+    try:
+        problem.band = bands[0]
+        z, f = global_search(problem, settings, z0, trace, progress)
+        for band in bands:
+            problem.band = band
+            z, f = polish(problem, settings, z, trace, phase=f"polish {band:g} Hz" if band else "polish")
+    finally:
+        problem.band = None
+    return z, f
+
+
 def jacobian(problem, z: np.ndarray, r0: np.ndarray | None = None, h: float = 1e-6):
     """Forward-difference Jacobian of the residuals w.r.t. z, one batched simulation of the
     p + 1 points (steps backwards at the upper bound). Returns (r(z), J)."""
@@ -149,7 +183,8 @@ def jacobian(problem, z: np.ndarray, r0: np.ndarray | None = None, h: float = 1e
     return R[0], np.where(np.isfinite(J), J, 0.0)
 
 
-def polish(problem, settings: Settings, z: np.ndarray, trace: Trace) -> tuple[np.ndarray, float]:
+def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
+           phase: str = "polish") -> tuple[np.ndarray, float]:
     """Least-squares polish of z (trust-region reflective within [0, 1])."""
     from scipy.optimize import least_squares
 
@@ -161,7 +196,7 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace) -> tuple[np
             cache.clear()
             r, J = jacobian(problem, x)
             cache[key] = (r, J)
-            trace.add(float(r @ r), problem.evaluations, "polish")
+            trace.add(float(r @ r), problem.evaluations, phase)
         return cache[key][0]
 
     def jac(x):

@@ -13,6 +13,12 @@ i.e. the sum over channels of the squared relative residual of Eq. 27; the paper
 ``F_obj = sqrt(sum (r_m - r_s)^2)`` (Eq. 27) is reported per channel as well. With one channel
 J is Eq. 27 squared and divided by a constant, so it has the same minimiser.
 
+Band. For the frequency continuation of the search (``Settings.continuation``) the problem can
+be restricted to a band: with ``band = f_c`` (Hz) both the simulated and the measured channels
+pass the same zero-phase 4th-order Butterworth low-pass (``scipy.signal.sosfiltfilt``) before the
+residual, and each channel is normalised by its filtered measured norm. ``band = None`` (the
+default, and always the final stage) is the full record.
+
 Parameter space. The search runs on normalised coordinates z in [0, 1]^p. A parameter whose
 bounds span a decade or more (upper / lower >= 10, lower > 0; the paper's 0.1x-10x bounds span
 two) is searched in log space, ``p = lower (upper / lower)^z``: a GA's mutation and crossover
@@ -90,6 +96,9 @@ class IdentificationProblem:
     evaluations: int = 0
     _sel: np.ndarray = field(init=False, repr=False)
     _scale: np.ndarray = field(init=False, repr=False)
+    _band: float | None = field(init=False, repr=False, default=None)
+    _sos: np.ndarray | None = field(init=False, repr=False, default=None)
+    _target: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         names = [s.name for s in self.crossing.sensors]
@@ -105,6 +114,7 @@ class IdentificationProblem:
             raise ValueError("a measured channel is identically zero")
         self.measured = m
         self._scale = norms
+        self._target = m
         keys = [p.key for p in self.parameters]
         if len(set(keys)) != len(keys):
             raise ValueError("a parameter is listed twice")
@@ -116,6 +126,37 @@ class IdentificationProblem:
     @property
     def n_residuals(self) -> int:
         return self.measured.size
+
+    @property
+    def band(self) -> float | None:
+        """Low-pass cutoff (Hz) applied to simulated and measured channels; None: full band."""
+        return self._band
+
+    @band.setter
+    def band(self, cutoff: float | None) -> None:
+        if cutoff is None:
+            self._band, self._sos, self._target = None, None, self.measured
+            self._scale = np.linalg.norm(self.measured, axis=1)
+            return
+        from scipy.signal import butter
+        t = self.crossing.time
+        fs = 1.0 / (t[1] - t[0])
+        if not 0.0 < cutoff < 0.5 * fs:
+            raise ValueError(f"continuation cutoff {cutoff!r} Hz is not between 0 and the Nyquist frequency "
+                             f"{0.5 * fs:g} Hz of the record")
+        self._sos = butter(4, cutoff, fs=fs, output="sos")
+        self._band = float(cutoff)
+        self._target = self._filter(self.measured)
+        norms = np.linalg.norm(self._target, axis=1)
+        if np.any(norms == 0):
+            raise ValueError(f"a measured channel has no content below the continuation cutoff {cutoff:g} Hz")
+        self._scale = norms
+
+    def _filter(self, x: np.ndarray) -> np.ndarray:
+        if self._sos is None:
+            return x
+        from scipy.signal import sosfiltfilt
+        return sosfiltfilt(self._sos, x, axis=-1)
 
     def values_of(self, z: np.ndarray) -> np.ndarray:
         """Physical parameter values (B, p) of normalised points z (B, p)."""
@@ -136,7 +177,10 @@ class IdentificationProblem:
     def residuals(self, values: np.ndarray) -> np.ndarray:
         """Normalised residuals (B, S * T); rows of failed (non-finite) simulations are inf."""
         sim = self.simulate(values)
-        r = ((sim - self.measured[None]) / self._scale[None, :, None]).reshape(sim.shape[0], -1)
+        if self._sos is not None:
+            finite = np.all(np.isfinite(sim), axis=(1, 2))[:, None, None]
+            sim = np.where(finite, self._filter(np.where(finite, sim, 0.0)), np.inf)
+        r = ((sim - self._target[None]) / self._scale[None, :, None]).reshape(sim.shape[0], -1)
         bad = ~np.all(np.isfinite(r), axis=1)
         r[bad] = np.inf
         return r
