@@ -307,6 +307,7 @@ class IdentifySpec(_Section):
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None
     continuation: list[PosFloat] | None = None
+    lowpass: PosFloat | None = None
     posterior: bool = False
     posterior_steps: Annotated[int, Field(ge=10)] | None = None
     posterior_walkers: Annotated[int, Field(ge=4)] | None = None

@@ -139,7 +139,7 @@ def _uncertainty(problem: IdentificationProblem, z: np.ndarray):
     dv = np.array([p.dvalue_dz(z[i]) for i, p in enumerate(problem.parameters)])
     J = Jz / dv[None, :]                                     # d r / d theta
     n, p = J.shape
-    s2 = float(r @ r) / max(n - p, 1)
+    s2 = float(r @ r) / max(problem.effective_residuals - p, 1)
     try:
         cov = s2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
@@ -204,6 +204,7 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
     settings = settings or Settings()
     t0 = time.perf_counter()
     problem = IdentificationProblem(crossing, list(parameters), list(sensors), measured)
+    problem.band = settings.lowpass
     trace = Trace()
     # the initial population is centred on the initial values (default: the middle of the
     # (log-)range), as the paper starts from one third of the true values

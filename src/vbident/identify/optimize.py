@@ -23,6 +23,11 @@
   J ~ 1e-3 with errors of 2-900 %; with the ladder 4, 5, 6, 7, 8, 10, 12, 14, 17, 20, 25 Hz
   four of six seeds reach J ~ 1e-27 (docs/identification.md). Each start of ``restarts``
   runs the whole ladder.
+* ``lowpass`` -- fit only the band below this cutoff (Hz), in every stage, the uncertainty
+  and the posterior included: for a model that cannot represent the bridge's free vibration
+  (the paper's two-axle simplification of a tandem truck, docs/reproduction.md, Table 11) the
+  quasi-static band still carries the axle loads. The noise variance is then estimated with
+  the band's share of the samples, n_eff = n * 2 f_c / f_s (problem.py).
 * ``polish`` -- a local least-squares polish after the global search: scipy's
   ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
   the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.
@@ -59,6 +64,7 @@ class Settings:
     restarts: int = 1
     restart_tolerance: float = 1e-3
     continuation: tuple[float, ...] = ()
+    lowpass: float | None = None
 
     def __post_init__(self) -> None:
         if self.optimizer not in OPTIMIZERS:
@@ -79,6 +85,12 @@ class Settings:
             raise ValueError(f"continuation must be positive cutoff frequencies (Hz) in ascending order, "
                              f"got {list(self.continuation)!r}")
         object.__setattr__(self, "continuation", cuts)
+        if self.lowpass is not None:
+            if not (np.isfinite(self.lowpass) and self.lowpass > 0):
+                raise ValueError(f"lowpass must be a positive cutoff frequency (Hz), got {self.lowpass!r}")
+            if cuts and cuts[-1] >= self.lowpass:
+                raise ValueError(f"continuation cutoffs must be below lowpass = {self.lowpass:g} Hz, "
+                                 f"got {list(cuts)!r}")
         if cuts and not self.polish:
             raise ValueError("continuation needs polish = true (the polish carries the optimum from band to band)")
 
@@ -98,6 +110,13 @@ class Trace:
 
 
 def _population_around(rng, centre: np.ndarray, spread: float, n: int) -> np.ndarray:
+    """n points around centre (normal, std ``spread`` in z, clipped to the box); spread = inf:
+    a Latin hypercube over the whole box (scipy.stats.qmc), centre kept as the first point."""
+    if not np.isfinite(spread):
+        from scipy.stats import qmc
+        pop = qmc.LatinHypercube(d=centre.size, seed=rng).random(n)
+        pop[0] = centre
+        return pop
     pop = centre[None, :] + spread * rng.standard_normal((n, centre.size))
     pop[0] = centre
     return np.clip(pop, 0.0, 1.0)
@@ -143,15 +162,16 @@ def global_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
             best_z, best_f = np.asarray(res.X, dtype=float).ravel(), f
         if best_f <= settings.target or gain < settings.stage_tolerance:
             break
-        spread = max(spread / 3.0, 1e-3)          # the next stage searches closer to the best
+        spread = max(min(spread, 1.0) / 3.0, 1e-3)          # the next stage searches closer to the best
     return best_z, best_f
 
 
 def continuation_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
                         progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, float]:
     """Global search on the lowest band of ``settings.continuation``, then a polish on each
-    wider band and on the full record (the objective returned is the full record's)."""
-    bands = list(settings.continuation) + [None]
+    wider band and on the final band (``settings.lowpass``, default the full record), whose
+    objective is returned."""
+    bands = list(settings.continuation) + [settings.lowpass]
     try:
         problem.band = bands[0]
         z, f = global_search(problem, settings, z0, trace, progress)
@@ -159,7 +179,7 @@ def continuation_search(problem, settings: Settings, z0: np.ndarray, trace: Trac
             problem.band = band
             z, f = polish(problem, settings, z, trace, phase=f"polish {band:g} Hz" if band else "polish")
     finally:
-        problem.band = None
+        problem.band = settings.lowpass
     return z, f
 
 

@@ -170,7 +170,7 @@ def sample_posterior(problem, z_best: np.ndarray, cov_z: np.ndarray, settings: P
     p = z_best.size
     r0 = problem.residuals(problem.values_of(z_best[None]))[0]
     f_best = float(r0 @ r0)
-    s2_raw = f_best / max(r0.size - p, 1)
+    s2_raw = f_best / max(problem.effective_residuals - p, 1)
     floored = s2_raw < NOISE_FLOOR ** 2
     s2 = max(s2_raw, NOISE_FLOOR ** 2)
     if floored:

@@ -17,7 +17,10 @@ Band. For the frequency continuation of the search (``Settings.continuation``) t
 be restricted to a band: with ``band = f_c`` (Hz) both the simulated and the measured channels
 pass the same zero-phase 4th-order Butterworth low-pass (``scipy.signal.sosfiltfilt``) before the
 residual, and each channel is normalised by its filtered measured norm. ``band = None`` (the
-default, and always the final stage) is the full record.
+default, and the final stage unless ``Settings.lowpass`` is set) is the full record. In a band
+the residuals are correlated; for white noise the Gauss-Newton covariance stays
+s^2 (J^T J)^-1 with s^2 the *unfiltered* per-sample variance, estimated as
+||r_band||^2 / (n_eff - p) with n_eff = n * 2 f_c / f_s (``effective_residuals``).
 
 Parameter space. The search runs on normalised coordinates z in [0, 1]^p. A parameter whose
 bounds span a decade or more (upper / lower >= 10, lower > 0; the paper's 0.1x-10x bounds span
@@ -151,6 +154,16 @@ class IdentificationProblem:
         if np.any(norms == 0):
             raise ValueError(f"a measured channel has no content below the continuation cutoff {cutoff:g} Hz")
         self._scale = norms
+
+    @property
+    def effective_residuals(self) -> float:
+        """Independent residuals: n in the full band, n * 2 f_c / f_s in a low-passed band
+        (filtered white noise keeps that share of its degrees of freedom)."""
+        if self._band is None:
+            return float(self.measured.size)
+        t = self.crossing.time
+        fs = 1.0 / (t[1] - t[0])
+        return float(self.measured.size) * min(1.0, 2.0 * self._band / fs)
 
     def _filter(self, x: np.ndarray) -> np.ndarray:
         if self._sos is None:

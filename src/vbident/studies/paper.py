@@ -29,6 +29,9 @@ ROUTES = {"R1": 1.0, "R2": 2.0, "R3": 4.0, "R4": 6.0}
 SDOF = {"mass": 5000.0, "stiffness": 1.0e6, "damping": 500.0}
 RESPONSES = {"deflection": "displacement", "acceleration": "acceleration", "strain": "strain"}
 SYMBOL = {"mass": "M", "stiffness": "K", "damping": "C"}
+CONTINUATION = (4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 25.0)
+"""The truck's frequency-continuation ladder (Hz): the first band holds the body modes
+(1-3 Hz) and not the wheel hop (~10 Hz, next to the slab's 9.06 Hz)."""
 TRUCK_PARAMS = ["body_mass", "pitch_inertia", "roll_inertia", "wheel_mass", "k_susp_front", "k_susp_rear",
                 "c_susp_front", "c_susp_rear", "k_tyre_front", "k_tyre_rear"]
 
@@ -112,7 +115,8 @@ def paper_cases(quick: bool = False) -> list[Case]:
                           identify=ident * 3, settings=dict(population=80, generations=60)))
     cases.append(Case("8", "two-axle truck", [("two_axle_3d", {}, 0.0, ROUTES["R2"])],
                       identify=[TRUCK_PARAMS],
-                      settings=dict(population=60, generations=60, restarts=3, target=1e-20),
+                      settings=dict(population=40, generations=40, restarts=4, target=1e-20,
+                                    continuation=CONTINUATION),
                       responses=("acceleration",) if quick else ("acceleration", "deflection", "strain")))
     for rc in (() if quick else ("good", "average", "poor")):
         cases.append(Case("9", rc, sd, road_class=rc, identify=ident))
