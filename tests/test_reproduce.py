@@ -54,6 +54,10 @@ def test_field_study_and_report(quick):
                                         "two-axle (paper), deflection-updated (model error)"}
     own = next(r for r in gvw if r["case"] == "two-axle (paper), strain-updated (data's)")
     assert own["error_pct"] < 10.0                                     # paper: 3.83 %
+    # the simplification fitted below 3 Hz, where it can reproduce what it is fitted to:
+    # within 3 % of the gross weight (measured 0.3 %; the full band fits with J ~ 1)
+    band = next(r for r in gvw if r["case"] == "two-axle (paper), below 3 Hz, strain-updated (data's)")
+    assert band["error_pct"] < 3.0 and band["objective"] < 0.05 < own["objective"]
     report = (out / "report.md").read_text()
     for t in ("Table 2", "Table 3", "Table 8", "Table 10", "Table 11", "Figs. 5-7"):
         assert t in report

@@ -6,7 +6,7 @@ bound, a skewed marginal or a second basin shows in the intervals.
 
 Model. The normalised residuals r(theta) of the identification problem (problem.py) are taken
 as independent Gaussian with one variance s^2, estimated from the residual at the optimum,
-s^2 = ||r||^2 / (n - p) -- the same noise model as the Jacobian covariance, so the two are
+s^2 = ||r||^2 / (n_eff - p) (n_eff = n, or n 2 f_c / f_s in a low-passed band) -- the same noise model as the Jacobian covariance, so the two are
 comparable and agree where the problem is linear. The prior is uniform on the normalised
 coordinates z in [0, 1]^p: uniform within the bounds for linear parameters, log-uniform for the
 parameters searched in log space. So
