@@ -58,7 +58,7 @@ class Settings:
     stage_tolerance: float = 1e-3
     target: float = 0.0
     polish: bool = True
-    polish_iterations: int = 200
+    polish_iterations: int = 400
     initial_spread: float = 0.15
     seed: int = 1
     restarts: int = 1
