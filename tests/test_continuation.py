@@ -113,3 +113,43 @@ def test_scenario_keys_are_checked(tmp_path, extra, parts):
         load_scenario(path)
     for part in parts:
         assert part in str(info.value), str(info.value)
+
+
+def test_truck_from_deflection_on_finer_data_needs_the_continuation(tmp_path_factory):
+    """Table 8's truck from the S5 deflection alone, on data from a finer computation (the
+    slab's first 20 modes, 8 substeps per 1 ms step: 4.1e-4 from vbident's own 1 ms run, so
+    nothing cancels), identified at 1 ms from the paper's initial values. Without the
+    continuation the search stops in a local minimum (J = 1.2e-3, errors up to 520 %); with
+    the 4-25 Hz ladder nine parameters come out within 0.1 %. The roll inertia is not in the
+    deflection (J moves by ~1e-10 over its whole range)."""
+    from vbident import Crossing, Sensor, Vehicle, iso8608_road
+    from vbident.bridge import fe
+    from vbident.road import roughness_of_class
+    from vbident.studies.paper import CONTINUATION, TRUCK_PARAMS
+
+    mp = pytest.MonkeyPatch()
+    mp.setenv("VBIDENT_CACHE_DIR", str(tmp_path_factory.mktemp("fe-cache")))
+    slab = fe.slab_bridge(fe.SlabModel()).truncated(20)
+    mp.undo()
+    truck = Vehicle("two_axle_3d", {}, speed=10.0, y=2.0)
+    road = iso8608_road(roughness_of_class("good"), seed=1)
+    sensors = [Sensor("S5_d", "displacement", 6.0, 4.0)]
+    data = Crossing(slab, [truck], sensors, road, dt=1e-3, substeps=8).simulate().responses[0]
+    crossing = Crossing(slab, [truck], sensors, road, dt=1e-3)
+    own = crossing.simulate().responses[0]
+    assert 1e-4 < np.linalg.norm(own - data) / np.linalg.norm(data) < 1e-3
+    params = [Parameter(0, n, 0.1 * truck.value(n), 10 * truck.value(n), initial=truck.value(n) / 3,
+                        true=truck.value(n)) for n in TRUCK_PARAMS]
+    plain = identify(crossing, params, ["S5_d"], data, Settings(seed=1))
+    assert plain.objective > 1e-4 and max(p.error_pct for p in plain.parameters) > 50
+    res = identify(crossing, params, ["S5_d"], data, Settings(seed=1, continuation=CONTINUATION))
+    assert res.objective < 1e-8
+    nine = {p.name: p.error_pct for p in res.parameters if p.name != "roll_inertia"}
+    assert max(nine.values()) < 0.1, nine
+    # the roll inertia: doubling it moves the deflection by less than the discretisation
+    # difference the fit has to live with, so the data cannot carry it (identified 97 % off).
+    # Its Jacobian std (7 %) does not flag that: the residual is model error, not white noise
+    # (docs/identification.md)
+    doubled = crossing.simulate(np.array([[2 * truck.value("roll_inertia")]]), names=[(0, "roll_inertia")],
+                                record_states=False).responses[0]
+    assert np.linalg.norm(doubled - own) / np.linalg.norm(own) < np.linalg.norm(own - data) / np.linalg.norm(data)
