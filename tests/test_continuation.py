@@ -153,3 +153,16 @@ def test_truck_from_deflection_on_finer_data_needs_the_continuation(tmp_path_fac
     doubled = crossing.simulate(np.array([[2 * truck.value("roll_inertia")]]), names=[(0, "roll_inertia")],
                                 record_states=False).responses[0]
     assert np.linalg.norm(doubled - own) / np.linalg.norm(own) < np.linalg.norm(own - data) / np.linalg.norm(data)
+
+
+def test_infinite_spread_is_a_latin_hypercube_over_the_box():
+    from vbident.identify.optimize import _population_around
+    centre = np.array([0.2, 0.7, 0.5])
+    pop = _population_around(np.random.default_rng(3), centre, np.inf, 40)
+    assert pop.shape == (40, 3) and np.array_equal(pop[0], centre)
+    assert np.all((pop >= 0) & (pop <= 1))
+    # one point per 1/40 stratum in every coordinate (the centre replaced one of them)
+    for j in range(3):
+        assert len(set(np.floor(pop[1:, j] * 40).astype(int))) == 39
+    same = _population_around(np.random.default_rng(3), centre, np.inf, 40)
+    assert np.array_equal(pop, same)

@@ -303,7 +303,7 @@ class IdentifySpec(_Section):
     target: NonNegFloat | None = None
     polish: bool | None = None
     polish_iterations: PosInt | None = None
-    initial_spread: PosFloat | None = None
+    initial_spread: Annotated[float, Field(gt=0, allow_inf_nan=True)] | None = None   # inf: Latin hypercube
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None
     continuation: list[PosFloat] | None = None
