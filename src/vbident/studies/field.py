@@ -6,7 +6,7 @@ bridge model that generated the data and on the other updated material set (mode
 Table 11's layout plus gross vehicle weight.
 
 The two-axle simplification is fitted twice: on the full record (its residual stays at
-J ~ 1-4: the equivalent axle enters the span at once where the tandem's two axles enter
+J = 0.8-2.7: the equivalent axle enters the span at once where the tandem's two axles enter
 0.12 s apart, about 3/4 of the bridge's 6.24 Hz period, so the free vibration it excites is a
 different one, and the least-squares compromise underestimates the weight by 21-25 % from
 strain) and on the quasi-static band below ``QUASI_STATIC_HZ`` = 3 Hz, half the bridge's
