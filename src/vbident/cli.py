@@ -274,6 +274,87 @@ def identify(
 
 @app.command()
 @_input_errors
+def calibrate(
+    scenario: Path = typer.Argument(..., help="scenario file (TOML) with the known vehicle(s) and a \\[calibrate] table"),
+    output: Path = typer.Option(..., "-o", "--output", help="calibrated modal model (.npz, for \\[bridge] kind = \"modal\"); "
+                                                         "the report goes next to it as .json"),
+) -> None:
+    """Update the bridge's modal model from crossings of a known vehicle (docs/calibration.md)."""
+    import dataclasses
+    import json
+    import warnings
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from vbident.bridge.files import write_modal_npz
+    from vbident.calibrate import Calibration, Run, calibrate as run_calibration
+    from vbident.measured import measured_time_span, read_measured_csv
+    from vbident.scenario import load_scenario
+    from vbident.simulate import Crossing
+    from vbident.vehicles import MODELS
+
+    _check_out("-o/--output", output, ".npz")
+    built = load_scenario(scenario)
+    spec = built.spec.calibrate
+    if spec is None:
+        _fail(f"{scenario}: calibrate: missing (a [calibrate] table with update and [[calibrate.runs]])")
+    for i, v in enumerate(built.spec.vehicles):
+        missing = sorted(set(MODELS[v.model].parameters) - set(v.model_extra or {}))
+        if missing:
+            _fail(f"{scenario}: vehicles[{i}]: a calibration vehicle must be known: give every parameter of model "
+                  f"{v.model!r}; missing: {', '.join(missing)}")
+    names = [s.name for s in built.sensors]
+    sensors = spec.sensors if spec.sensors is not None else names
+    for k, n in enumerate(sensors):
+        if n not in names:
+            _fail(f"{scenario}: calibrate.sensors[{k}]: {n!r} is not a sensor (sensors: {', '.join(names)})")
+    kinds = [next(s.kind for s in built.sensors if s.name == n) for n in sensors]
+    runs = []
+    ref = built.vehicles[0].x0
+    for k, r in enumerate(spec.runs):
+        path = (built.base_dir / r.measured)
+        where = f"{scenario}: calibrate.runs[{k}].measured"
+        if not path.is_file():
+            _fail(f"{where}: {str(path)!r} does not exist (relative to the scenario's folder)" if not path.exists()
+                  else f"{where}: {str(path)!r} is not a file")
+        x0 = ref if r.x0 is None else r.x0
+        vehicles = [dataclasses.replace(v, speed=r.speed, x0=x0 + (v.x0 - ref)) for v in built.vehicles]
+        duration = r.duration if r.duration is not None else measured_time_span(path)[1]
+        try:
+            cr = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.spec.simulation.dt,
+                          duration=duration, **built.integration())
+        except ValueError as exc:
+            _fail(f"{scenario}: calibrate.runs[{k}]: {exc}")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            data = read_measured_csv(path, sensors, cr.time, kinds=kinds)
+        for w in caught:
+            typer.echo(f"warning: {w.message}", err=True)
+        runs.append(Run(r.measured, cr, data.values))
+    try:
+        cal = Calibration(built.bridge, runs, sensors, list(spec.update), spec.update_modes, spec.prior_std)
+    except ValueError as exc:
+        _fail(f"{scenario}: calibrate: {exc}")
+    console = Console(stderr=True)
+    with console.status(f"calibrating from {len(runs)} run(s)"):
+        result = run_calibration(cal, spec.max_iterations)
+    write_modal_npz(output, result.bridge)
+    report = output.with_suffix(".json")
+    report.write_text(json.dumps(result.to_dict(), indent=2))
+    table = Table(title=f"calibrated from {len(runs)} run(s): J {sum(result.objective_initial_per_run):.3e} -> "
+                        f"{result.objective:.3e}, {result.evaluations} simulations, {result.elapsed_s:.1f} s")
+    for col in ("item", "from", "to", "std", "determined"):
+        table.add_column(col, justify="left" if col == "item" else "right")
+    for it in result.items():
+        table.add_row(it["label"], f"{it['from']:.4g}", f"{it['to']:.4g}", f"{it['std']:.2g}",
+                      "yes" if it["determined"] else "no (the prior holds it)")
+    Console().print(table)
+    typer.echo(f"wrote {output} and {report}")
+
+
+@app.command()
+@_input_errors
 def sensitivity(
     scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
     output: Path = typer.Option(..., "-o", "--output", help="PNG with the responses, nominal and with each parameter raised"),

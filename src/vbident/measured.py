@@ -246,6 +246,28 @@ def _check_units(name: str, kind: str, rms: float, where: str) -> None:
         f"channel is not just noise)")
 
 
+def measured_time_span(path) -> tuple[float, float]:
+    """First and last time (s) of a measured-responses CSV (the same checks of the file and its
+    'time' column as :func:`read_measured_csv`)."""
+    path = Path(path)
+    where = f"measured responses {str(path)!r}"
+    text = _read_text(path, where)
+    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)
+    try:
+        rows = [(reader.line_num, row) for row in reader if row and any(c.strip() for c in row)]
+    except csv.Error as exc:
+        raise DataFileError(f"{where}: line {reader.line_num}: not valid CSV ({exc})") from None
+    if not rows:
+        raise DataFileError(f"{where}: the file is empty; expected a header 'time,<channel>,...' and at least 3 rows")
+    cols = _parse_header(rows[0][1], where)
+    i = cols.index("time")
+    body = [(n, r) for n, r in rows[1:] if len(r) > i]
+    t = _to_float_column([r[i].strip() for _, r in body], [n for n, _ in body], "time", where)
+    if t.size < 3:
+        raise DataFileError(f"{where}: has {t.size} data rows; at least 3 are needed")
+    return float(t[0]), float(t[-1])
+
+
 def read_measured_csv(path, names: Sequence[str], time: np.ndarray, *,
                       kinds: Sequence[str] | None = None) -> Measured:
     """Read measured responses from ``path`` and resample channels ``names`` onto ``time``.

@@ -337,6 +337,26 @@ class IdentifySpec(_Section):
         return [Parameter(p.vehicle, p.name, p.lower, p.upper, p.initial, p.true, p.log) for p in self.parameters]
 
 
+class CalibrateRunSpec(_Section):
+    """``[[calibrate.runs]]``: one crossing of the calibration vehicle(s)."""
+
+    measured: str
+    speed: PosFloat
+    x0: FiniteFloat | None = None
+    duration: PosFloat | None = None
+
+
+class CalibrateSpec(_Section):
+    """``[calibrate]``: what to update and the runs (vbident.calibrate)."""
+
+    update: list[Literal["stiffness", "frequencies", "mass", "damping", "damping_per_mode", "gain"]] = Field(min_length=1)
+    update_modes: PosInt | None = None
+    prior_std: PosFloat = 0.3
+    sensors: list[str] | None = None
+    max_iterations: PosInt = 100
+    runs: list[CalibrateRunSpec] = Field(min_length=1)
+
+
 class ScenarioSpec(_Section):
     bridge: BridgeSpec
     vehicles: list[VehicleSpec] = Field(min_length=1)
@@ -344,6 +364,7 @@ class ScenarioSpec(_Section):
     sensors: list[SensorSpec] = Field(min_length=1)
     simulation: SimulationSpec
     identify: IdentifySpec | None = None
+    calibrate: CalibrateSpec | None = None
 
 
 # ---------------------------------------------------------------------------- errors
