@@ -171,15 +171,16 @@ class Calibration:
             out.append(g[:, None] * cr.simulate(record_states=False).responses[0][sel])
         return out
 
+    def run_residuals(self, x: np.ndarray) -> list[np.ndarray]:
+        """Normalised residuals (S, T) of every run (identify's: each channel by its measured norm)."""
+        return [(s - run.measured) / sc[:, None] for s, run, sc in zip(self.simulate(x), self.runs, self.scales)]
+
     def data_residuals(self, x: np.ndarray) -> np.ndarray:
-        sims = self.simulate(x)
-        r = [((s - run.measured) / sc[:, None]).ravel() for s, run, sc in zip(sims, self.runs, self.scales)]
-        r = np.concatenate(r)
+        r = np.concatenate([r.ravel() for r in self.run_residuals(x)])
         return np.where(np.isfinite(r), r, 1e3)
 
     def objective_per_run(self, x: np.ndarray) -> list[float]:
-        sims = self.simulate(x)
-        return [float(np.sum(((s - run.measured) / sc[:, None]) ** 2)) for s, run, sc in zip(sims, self.runs, self.scales)]
+        return [float(np.sum(r * r)) for r in self.run_residuals(x)]
 
 
 @dataclass(frozen=True)

@@ -11,12 +11,14 @@ polish on the residual vector, then the uncertainty from the residual Jacobian a
 
 with J the Jacobian of the normalised residuals w.r.t. the physical parameters theta and n the
 number of residuals (in a low-passed band, ``Settings.lowpass``, the band's share n 2 f_c / f_s).
-Every parameter gets ``interval95``: value +- 1.96 std, or, with ``posterior``, the 2.5 and
-97.5 percentiles of the sampled posterior (posterior.py; :func:`attach_posterior`). This is the Gauss-Newton covariance for independent residuals of equal
+This is the Gauss-Newton covariance for independent residuals of equal
 variance -- true for the paper's noise model (Section 4.8: white noise proportional to each
 channel's RMS, so equal in the normalised residuals when all channels have the same level). A
 parameter whose relative standard deviation exceeds ``POORLY_IDENTIFIED`` (10 %) is flagged:
 the data cannot pin it down (the paper's observation on damping, Section 4.8, Figs. 5-7).
+
+Every parameter gets ``interval95``: value +- 1.96 std, or, with ``posterior``, the 2.5 and
+97.5 percentiles of the sampled posterior (posterior.py; :func:`attach_posterior`).
 """
 
 from __future__ import annotations

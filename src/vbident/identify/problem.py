@@ -142,8 +142,7 @@ class IdentificationProblem:
             self._scale = np.linalg.norm(self.measured, axis=1)
             return
         from scipy.signal import butter
-        t = self.crossing.time
-        fs = 1.0 / (t[1] - t[0])
+        fs = self._sample_rate
         if not 0.0 < cutoff < 0.5 * fs:
             raise ValueError(f"continuation cutoff {cutoff!r} Hz is not between 0 and the Nyquist frequency "
                              f"{0.5 * fs:g} Hz of the record")
@@ -161,9 +160,12 @@ class IdentificationProblem:
         (filtered white noise keeps that share of its degrees of freedom)."""
         if self._band is None:
             return float(self.measured.size)
+        return float(self.measured.size) * min(1.0, 2.0 * self._band / self._sample_rate)
+
+    @property
+    def _sample_rate(self) -> float:
         t = self.crossing.time
-        fs = 1.0 / (t[1] - t[0])
-        return float(self.measured.size) * min(1.0, 2.0 * self._band / fs)
+        return 1.0 / (t[1] - t[0])
 
     def _filter(self, x: np.ndarray) -> np.ndarray:
         if self._sos is None:
