@@ -12,8 +12,16 @@ inertia, load position ``cg_shift``), DE 40 x 30 + polish, up to four starts.
 load position, DE 20 x 15, one start. ``--one-template``: every truck fitted with the two-axle
 template (the paper's simplification for the field test). ``--starts=N``: at most N starts
 instead of four. ``--integrator=NAME``: the scenario's integrator (default vbident's,
-``exact``). ``--unknown-road``: every event rides its own random profile of the bridge's
-class, unknown to the identification (which assumes the scenario's). ``--scheduler``: the
+``exact``). ``--unknown-road``: the bridge's road is one profile of its class that the
+identification does not know (it assumes another profile of the same class, seed 8 instead of
+7). ``--per-event-road``: every event rides its own random profile of the bridge's class (a
+harder robustness study: no calibration can know these). ``--mis-modelled``: the true bridge is
+15 % stiffer than the model, damped 3 % instead of 2 %, and displacement sensor S5_d reads 5 %
+high. ``--calibrate``: before monitoring, ``vbident calibrate`` (library) updates the model
+(stiffness, damping, sensor gains) from six runs of the known paper truck (10, 15, 20 m/s in
+each lane, 2 % noise), measures the B-WIM influence lines from them (the B-WIM column is then
+the calibrated one), and with ``--unknown-road`` also estimates the road profile, which the
+identification then uses; ``--no-gains``: calibrate stiffness and damping only. ``--scheduler``: the
 same code against a separate ``dask scheduler`` process and two ``dask worker`` processes on loopback,
 for the events/min of the remote mode.
 
@@ -201,6 +209,95 @@ def scenario_text(argv) -> str:
     return text
 
 
+STIFFER, TRUE_DAMPING, GAIN_SENSOR, GAIN = 1.15, 0.03, "S5_d", 1.05
+CAL_RUNS = [(lane, v) for lane in (2.0, 6.0) for v in (10.0, 15.0, 20.0)]
+FREE_VIBRATION = 1.0
+"""Seconds of each calibration run's record after the truck has left (the bridge's free vibration,
+which the road cannot explain)."""
+
+
+def _sections(text: str) -> tuple[str, str]:
+    """(the scenario's [bridge] and [road] head, the [[sensors]] blocks)."""
+    head = text[:text.index("[[vehicles]]")]
+    sensors = text[text.index("[[sensors]]"):text.index("[simulation]")]
+    return head, sensors
+
+
+def true_scenario(root: Path, text: str, built, argv) -> str:
+    """The bridge the events come from: the scenario's, or (``--mis-modelled``) stiffer, more
+    damped and with one sensor's gain off; with ``--unknown-road`` its road is seed 7 while the
+    model believes seed 8."""
+    import numpy as np
+
+    from vbident.bridge.files import write_modal_npz
+    from vbident.bridge.modal import ModalBridge
+    if "--mis-modelled" not in argv:
+        return text
+    b = built.bridge
+    true = ModalBridge(b.frequencies_hz * np.sqrt(STIFFER), np.full(b.n_modes, TRUE_DAMPING), b.x, b.y, b.shapes,
+                       b.strain_shapes, b.quads, b.bottom_fibre)
+    write_modal_npz(root / "true.npz", true)
+    head, rest = text.split("[road]", 1)
+    out = '[bridge]\nkind = "modal"\nfile = "true.npz"\n\n[road]' + rest
+    return out.replace(f'name = "{GAIN_SENSOR}"', f'name = "{GAIN_SENSOR}"\ngain = {GAIN}', 1)
+
+
+def calibrated_scenario(root: Path, text: str, true_built, argv, seed: int) -> tuple[str, dict]:
+    """Calibrate the model of ``text`` from runs of the known paper truck on the true bridge
+    (``true_built``); returns the monitor scenario on the calibrated model and a summary."""
+    import numpy as np
+
+    from vbident.bridge.files import write_modal_npz
+    from vbident.calibrate import calibrate_scenario
+    from vbident.csvfiles import write_responses_csv
+    from vbident.scenario import load_scenario
+    from vbident.sensors import add_noise
+    from vbident.simulate import Crossing
+    from vbident.vehicles import Vehicle
+
+    truck = Vehicle("two_axle_3d", {}, speed=10.0).params
+    names = [s.name for s in true_built.sensors]
+    runs = ""
+    for k, (lane, v) in enumerate(CAL_RUNS):
+        veh = Vehicle("two_axle_3d", truck, speed=v, x0=-3.0, y=lane)
+        cr = Crossing(true_built.bridge, [veh], true_built.sensors, true_built.road, dt=true_built.spec.simulation.dt,
+                      **true_built.integration())
+        cr = Crossing(true_built.bridge, [veh], true_built.sensors, true_built.road, dt=true_built.spec.simulation.dt,
+                      duration=cr.duration + FREE_VIBRATION, **true_built.integration())
+        data = add_noise(cr.simulate(record_states=False).responses[0], 0.02, seed=seed + k)
+        write_responses_csv(root / f"run{k}.csv", cr.time, names, data)
+        runs += f'\n[[calibrate.runs]]\nmeasured = "run{k}.csv"\nspeed = {v}\nx0 = -3.0\ny = {lane}\n'
+    head, sensors = _sections(text)
+    road = "unknown" if "--unknown-road" in argv else "known"
+    update = '["stiffness", "damping", "gain"]' if "--mis-modelled" in argv else '[]'
+    if "--no-gains" in argv and "--mis-modelled" in argv:
+        update = '["stiffness", "damping"]'
+    cal_text = (head + "[[vehicles]]\nmodel = \"two_axle_3d\"\nspeed = 10.0\nx0 = -3.0\ny = 2.0\n"
+                + "".join(f"{n} = {x!r}\n" for n, x in truck.items()) + "\n" + sensors
+                + "[simulation]\ndt = 0.002\n\n[calibrate]\nupdate = " + update
+                + ("\nroad = true\n" if road == "unknown" else "\n") + runs)
+    (root / "calibrate.toml").write_text(cal_text)
+    cal = calibrate_scenario(load_scenario(root / "calibrate.toml"), "calibrate.toml")
+    from vbident.calibrate import as_modal
+    built = load_scenario(root / "calibrate.toml")
+    write_modal_npz(root / "calibrated.npz", cal.bridge.bridge if cal.bridge is not None else as_modal(built.bridge))
+    cal.influence.to_csv(root / "calibrated_influence.csv")
+    rest = text.split("[road]", 1)[1]
+    if cal.road is not None:
+        cal.road.to_csv(root / "calibrated_road.csv")
+        rest = '\nkind = "profile"\nfile = "calibrated_road.csv"\n\n' + rest[rest.index("[[vehicles]]"):]
+    out = '[bridge]\nkind = "modal"\nfile = "calibrated.npz"\n\n[road]' + rest
+    for n, g in cal.gains().items():
+        out = out.replace(f'name = "{n}"', f'name = "{n}"\ngain = {g!r}', 1)
+    out += '\n[bwim]\ninfluence_lines = "calibrated_influence.csv"\n'
+    items = {it["label"]: round(it["to"], 4) for it in cal.bridge.items()} if cal.bridge is not None else {}
+    if cal.road is not None:
+        items["road J per run"] = [f"{a:.3g} -> {b:.3g}" for a, b in
+                                   zip(cal.road.objective_initial_per_run, cal.road.objective_per_run)]
+    summary = dict(items, road_simulations=cal.road.simulations if cal.road else 0)
+    return out, summary
+
+
 def main() -> None:
     import contextlib
 
@@ -223,12 +320,24 @@ def main() -> None:
             root = Path(tmp) / road
             root.mkdir()
             scen = root / "slab.toml"
-            scen.write_text(text.replace("{road}", road))
+            model_text = text.replace("{road}", road)
+            scen.write_text(model_text)
             share = n // 3 + (1 if k < n % 3 else 0)
             t0 = time.perf_counter()
-            unknown = {"road_classes": (road,)} if "--unknown-road" in sys.argv else {}
-            generate_traffic(root / "events", load_scenario(scen), share, seed=1 + k, lanes=[2.0, 6.0],
-                             bridge_id=f"slab{road}", **unknown)
+            truth = root / "true.toml"
+            truth.write_text(true_scenario(root, model_text, load_scenario(scen), sys.argv))
+            if "--unknown-road" in sys.argv:                # the model believes another profile of the class
+                model_text = model_text.replace("seed = 7", "seed = 8", 1)
+                scen.write_text(model_text)
+            true_built = load_scenario(truth)
+            if "--calibrate" in sys.argv:
+                t1 = time.perf_counter()
+                cal_text, summary = calibrated_scenario(root, model_text, true_built, sys.argv, seed=100 * (k + 1))
+                scen.write_text(cal_text)
+                print(f"road {road}: calibrated in {time.perf_counter() - t1:.0f} s: {summary}")
+            per_event = {"road_classes": (road,)} if "--per-event-road" in sys.argv else {}
+            generate_traffic(root / "events", true_built, share, seed=1 + k, lanes=[2.0, 6.0],
+                             bridge_id=f"slab{road}", **per_event)
             t_gen += time.perf_counter() - t0
             t0 = time.perf_counter()
             c = monitor(root / "events", scen, root / "r.sqlite",
@@ -244,6 +353,8 @@ def main() -> None:
     if fails:
         print("failures:", fails[:3])
 
+    bwim_key = "bwim_calibrated_gross_weight_N" if "--calibrate" in sys.argv else "bwim_gross_weight_N"
+
     def err(r, key):
         return None if r[key] is None else (r[key] - r["true_gross_weight_N"]) / r["true_gross_weight_N"] * 100
 
@@ -253,12 +364,14 @@ def main() -> None:
         name, pi = confidence_class(e)
         return f"{accuracy_class(e)} / {name} (pi {pi:.3f})"
 
-    print("| set | vehicles | ours mean / std (%) | ours class: empirical / COST 323 | B-WIM mean / std (%) | "
-          "B-WIM class: empirical / COST 323 |")
+    label = "B-WIM (calibrated lines)" if "--calibrate" in sys.argv else "B-WIM (model lines)"
+    print(f"| set | vehicles | ours mean / std (%) | ours class: empirical / COST 323 | {label} mean / std (%) | "
+          f"{label} class: empirical / COST 323 |")
     print("|---|---|---|---|---|---|")
     single = [r for r in rows if r["event_id"] not in {q["event_id"] for q in rows if q["vehicle"] == 1}]
     groups = [("all", rows), ("single-vehicle events", single),
               ("two-vehicle events", [r for r in rows if r not in single]),
+              ("speed < 20 m/s", [r for r in rows if r["speed_mps"] < 20]),
               ("speed >= 20 m/s", [r for r in rows if r["speed_mps"] >= 20]),
               ("speed >= 20 m/s, road C-D", [r for r in rows if r["speed_mps"] >= 20 and r["road_class"] in "CD"])]
     for rc in "BCD":
@@ -267,7 +380,7 @@ def main() -> None:
         if not g:
             continue
         e = np.array([err(r, "gross_weight_N") for r in g])
-        b = np.array([x for x in (err(r, "bwim_gross_weight_N") for r in g) if x is not None])
+        b = np.array([x for x in (err(r, bwim_key) for r in g) if x is not None])
         bt = f"{b.mean():+.2f} / {b.std():.2f}" if b.size else "–"
         print(f"| {name} | {len(g)} | {e.mean():+.2f} / {e.std():.2f} | {classes(e)} | {bt} | "
               f"{classes(b) if b.size else '–'} |")

@@ -112,6 +112,138 @@ def test_bad_update_items(runs, kw, match):
         Calibration(nominal(), runs["stiffer"], ["mid_d"], **kw)
 
 
+# ----------------------------------------------------------------------------- B-WIM lines
+def _bwim_runs(runs):
+    """The static channels of the runs as (measured, time, lane, axles) for influence_from_runs."""
+    from vbident.calibrate import influence_lines_from_runs
+    return influence_lines_from_runs(runs, [s[0] for s in SENSORS], [s[1] for s in SENSORS], 30.0)
+
+
+def test_influence_lines_from_runs_weigh_other_trucks_on_the_true_bridge(runs):
+    """Lines measured from the two runs of the known half car on the true bridge (15 % stiffer
+    than the model): B-WIM of other trucks (other mass, other speeds; reference-solver data)
+    comes out within 2 %, while the model's lines are 10-13 % low."""
+    from vbident.monitor.bwim import bwim_gross_weights, vehicle_axles
+    from vbident.sensors import Sensor
+    lines = _bwim_runs(runs["stiffer"])
+    assert lines.sensors == ("mid_d", "q_e") and lines.lanes.tolist() == [0.0]
+    sens = [Sensor(n, k, x) for n, k, x in SENSORS if k != "acceleration"]
+    road = iso8608_road(roughness_of_class("B"), seed=1, harmonics=vc.ROAD_HARMONICS, n_max=2.83)
+    for speed, body in ((12.0, 4000.0), (22.0, 8000.0)):
+        params = dict(vc.HALF_CAR, body_mass=body)
+        cr, measured = independent(nominal(), true_reference(), "half_car", params, SENSORS, road, speed=speed)
+        measured = add_noise(measured, 0.02, seed=9)[[0, 2]]
+        spacings, loads = vehicle_axles(cr.vehicles[0])
+        vehicles = [(speed, cr.vehicles[0].x0, spacings, 0.0)]
+        calibrated = bwim_gross_weights(None, sens, measured, cr.time, vehicles, lines=lines)[0][0]
+        model = bwim_gross_weights(nominal(), sens, measured, cr.time, vehicles)[0][0]
+        assert abs(calibrated / loads.sum() - 1) < 0.02, (speed, calibrated / loads.sum())
+        assert model / loads.sum() - 1 < -0.09, (speed, model / loads.sum())
+
+
+def test_influence_lines_file_round_trip_and_lane_refusal(runs, tmp_path):
+    from vbident.monitor.bwim import InfluenceLines
+    lines = _bwim_runs(runs["stiffer"])
+    path = tmp_path / "lines.csv"
+    lines.to_csv(path)
+    back = InfluenceLines.from_csv(path)
+    assert back.sensors == lines.sensors and np.array_equal(back.x, lines.x)
+    assert np.array_equal(back.lines, lines.lines)
+    assert back.at([15.0], 0.4).shape == (2, 1)
+    with pytest.raises(ValueError, match="no calibrated influence line for lane y = 3"):
+        back.at([15.0], 3.0)
+    with pytest.raises(ValueError, match="no channel 'mid_a'"):
+        back.for_sensors(["mid_a"])
+    path.write_text("lane,x,mid_d\n0,0,0\n")
+    with pytest.raises(Exception, match="header must be lane_y,x"):
+        InfluenceLines.from_csv(path)
+
+
+# ----------------------------------------------------------------------------- the road
+@pytest.fixture(scope="module")
+def rough_runs():
+    """Three runs of the known half car (10, 14, 20 m/s) on the true beam with a class C road
+    that the calibration does not know (its crossings ride a smooth road); reference-solver
+    data, 2 % noise."""
+    from vbident.road import SmoothRoad
+    from vbident.sensors import Sensor
+    from vbident.simulate import Crossing
+    from vbident.vehicles import Vehicle
+    road = iso8608_road(roughness_of_class("C"), seed=3, harmonics=vc.ROAD_HARMONICS, n_max=2.83)
+    true = BeamBridge(**dict(vc.BEAM_30, youngs_modulus=STIFFER * vc.BEAM_30["youngs_modulus"]), modes=MODES,
+                      damping_ratio=DAMPING)
+    out = []
+    for k, v in enumerate((10.0, 14.0, 20.0)):
+        cr = Crossing(true, [Vehicle("half_car", dict(vc.HALF_CAR), speed=v)], [Sensor(*s) for s in SENSORS],
+                      SmoothRoad(), dt=1e-3)
+        ref = rv.solve(true_reference(), [rv.vehicle("half_car", vc.HALF_CAR, speed=v)], cr.time, road,
+                       [rv.Station(*s) for s in SENSORS])
+        out.append(Run(f"run{k}", cr, add_noise(ref.responses, 0.02, seed=k + 1)))
+    return true, road, out
+
+
+def test_road_from_runs_explains_the_records_to_the_noise(rough_runs):
+    """The estimated profile takes each run's misfit from ~1 (the smooth road's: the
+    acceleration is mostly the road's) to the noise (3 channels x 0.02^2 = 1.2e-3); the profile
+    is within 15 % RMS of the truth (the profile's mean and mean slope removed, which do not move
+    the bridge), and the responses on it are within 3 % (acceleration) and 0.1 % (displacement,
+    strain) of those on the true road."""
+    from vbident.calibrate import estimate_road, simulate_runs
+    true, road, runs = rough_runs
+    names = [s[0] for s in SENSORS]
+    est, basis = estimate_road(true, runs, names, roughness=roughness_of_class("C"))
+    assert all(j > 0.9 for j in est.objective_initial_per_run)
+    assert all(j < 2.5e-3 for j in est.objective_per_run), est.objective_per_run
+    moving = np.isfinite(est.std)
+    x = est.x[moving]
+
+    def detrend(z):
+        return z - np.polyval(np.polyfit(x, z, 1), x)
+    err = detrend(est.elevation[moving] - road.elevation(x))
+    assert np.std(err) < 0.15 * np.std(detrend(road.elevation(x))), (np.std(err), np.std(road.elevation(x)))
+    on_true = simulate_runs(true, runs, names, road=road)
+    on_est = simulate_runs(true, runs, names, road=est.road())
+    for a, b in zip(on_true, on_est):
+        rel = [np.linalg.norm(a[i] - b[i]) / np.linalg.norm(a[i]) for i in range(3)]
+        assert rel[0] < 1e-3 and rel[2] < 1e-3 and rel[1] < 0.03, rel
+
+
+def test_road_estimate_is_a_profile_file(rough_runs, tmp_path):
+    from vbident.calibrate import estimate_road
+    from vbident.road import ProfileRoad
+    true, _, runs = rough_runs
+    est, _ = estimate_road(true, runs[:1], ["mid_d"], roughness=roughness_of_class("C"), spacing=0.5)
+    est.to_csv(tmp_path / "road.csv")
+    back = ProfileRoad.from_csv(tmp_path / "road.csv")
+    assert np.allclose(back.elevation(est.x), est.elevation)
+    with pytest.raises(ValueError, match="road_spacing"):
+        estimate_road(true, runs[:1], ["mid_d"], roughness=1e-6, spacing=0.0)
+
+
+def test_bridge_and_road_both_unknown(rough_runs):
+    """The model 15 % too soft and half as damped, and the class C road unknown: fitted jointly
+    (calibrate_bridge_and_road) from two runs with a second of free vibration each, the bridge
+    comes back within 0.3 % (stiffness) and 5 % (damping) and the records to the noise."""
+    from vbident.calibrate import _with_road, calibrate_bridge_and_road
+    from vbident.simulate import Crossing
+    _, road, runs = rough_runs
+    longer = []
+    for run in runs[1:]:
+        c = run.crossing
+        cr = Crossing(c.bridge, c.vehicles, c.sensors, c.road, dt=c.dt, duration=c.duration + 1.0)
+        ref = rv.solve(true_reference(), [rv.vehicle("half_car", vc.HALF_CAR, speed=c.vehicles[0].speed)], cr.time,
+                       road, [rv.Station(*s) for s in SENSORS])
+        longer.append(Run(run.name, cr, add_noise(ref.responses, 0.02, seed=7)))
+    joint = calibrate_bridge_and_road(nominal(), longer, [s[0] for s in SENSORS], ["stiffness", "damping"],
+                                      roughness=roughness_of_class("C"))
+    it = items(joint.bridge)
+    assert it["stiffness"]["to"] == pytest.approx(STIFFER, rel=3e-3), it
+    assert it["damping ratio"]["to"] == pytest.approx(DAMPING, rel=0.05), it
+    assert 2 <= joint.rounds <= 8
+    assert all(j < 2.5e-3 for j in joint.road.objective_per_run), joint.road.objective_per_run
+    assert _with_road(longer, joint.road.road())[0].crossing.road is not None
+
+
 # ----------------------------------------------------------------------------- command line
 SCENARIO = """
 [bridge]
@@ -199,12 +331,52 @@ def test_calibrate_command_end_to_end(tmp_path):
         np.sqrt(1.15) * 3.65, rel=0.01)
 
 
+def test_calibrate_command_road_and_influence_lines(tmp_path):
+    """``road = true`` with the road unknown (the calibration scenario believes a smooth road):
+    the profile and the influence lines are written next to the model, the profile takes the
+    misfit down, and a scenario reads both ([road] kind = "profile", [bwim] influence_lines)."""
+    from typer.testing import CliRunner
+
+    from vbident.cli import app
+    from vbident.scenario import load_scenario
+    run = CliRunner()
+    for k, v in enumerate((14.0, 20.0)):
+        truth = tmp_path / f"truth{k}.toml"
+        truth.write_text(SCENARIO.format(E=3.5e10, zeta=0.01, speed=v).replace('class = "B"', 'class = "C"'))
+        r = run.invoke(app, ["simulate", str(truth), "-o", str(tmp_path / f"run{k + 1}.csv"), "--noise", "0.01",
+                             "--seed", str(k + 1)])
+        assert r.exit_code == 0, r.output
+    smooth = SCENARIO.format(E=3.5e10, zeta=0.01, speed=10.0).replace('kind = "iso8608"\nclass = "B"\nseed = 1',
+                                                                       'kind = "smooth"')
+    scen = tmp_path / "calibrate.toml"
+    scen.write_text(smooth + CALIBRATE.replace('update = ["stiffness", "damping"]', 'road = true\nroad_class = "C"'))
+    out = tmp_path / "cal.npz"
+    r = run.invoke(app, ["calibrate", str(scen), "-o", str(out)], env={"COLUMNS": "200"})
+    assert r.exit_code == 0, r.output
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["road"]["file"] == "cal_road.csv" and report["influence_lines"]["file"] == "cal_influence.csv"
+    for x in report["road"]["runs"]:
+        assert x["objective"] < 0.2 * x["objective_initial"], x
+    assert "road:" in r.output
+    use = tmp_path / "use.toml"
+    use.write_text(smooth.replace('kind = "smooth"', 'kind = "profile"\nfile = "cal_road.csv"')
+                   + '\n[bwim]\ninfluence_lines = "cal_influence.csv"\n')
+    built = load_scenario(use)
+    assert built.influence_lines.sensors == ("mid_d", "q_e")
+    use.write_text(smooth + '\n[bwim]\ninfluence_lines = "missing.csv"\n')
+    r = run.invoke(app, ["simulate", str(use), "-o", str(tmp_path / "x.csv")])
+    assert r.exit_code == 2 and "bwim.influence_lines" in r.output and "missing.csv" in r.output, r.output
+
+
 @pytest.mark.parametrize("change, parts", [
     (lambda s: s.replace('measured = "run2.csv"', 'measured = "nowhere.csv"'),
      ["calibrate.runs[1].measured", "nowhere.csv", "does not exist"]),
     (lambda s: s.replace('update = ["stiffness", "damping"]', 'update = ["stiffness", "colour"]'),
      ["calibrate.update", "colour", "stiffness"]),
     (lambda s: s.replace("damping = 2.0e4\n", ""), ["vehicles[0]", "every parameter", "damping"]),
+    (lambda s: s.replace('update = ["stiffness", "damping"]', 'update = []'), ["calibrate", "nothing to calibrate"]),
+    (lambda s: s.replace('update = ["stiffness", "damping"]', 'road = true\nroad_class = "Q"'),
+     ["calibrate.road_class", "Q"]),
 ])
 def test_bad_calibration_input(tmp_path, change, parts):
     from typer.testing import CliRunner

@@ -370,3 +370,37 @@ def test_traffic_and_monitor_use_the_scenarios_integrator(site, tmp_path, monkey
     assert out["status"] == "done", out
     assert n_traffic >= 1 and len(seen) > n_traffic
     assert set(seen) == {("newmark", 2)}, set(seen)
+
+
+def test_calibrated_influence_lines_are_the_labelled_baseline(site, tmp_path):
+    """With ``[bwim] influence_lines`` the monitor stores a second B-WIM weight from those lines
+    beside the model's. Lines sampled from the model itself give the model's weight (to the
+    0.25 m sampling), which checks the plumbing; the store's column and the report's label follow."""
+    from vbident.monitor.bwim import InfluenceLines, influence_lines
+    from vbident.monitor.run import process_event
+    from vbident.monitor.store import Store
+    from vbident.scenario import load_scenario
+    scen, events = site
+    built = load_scenario(scen)
+    names = built.spec.identify.sensors
+    sens = [s for s in built.sensors if s.name in names and s.kind != "acceleration"]
+    x = np.linspace(0.0, built.bridge.x_end, int(built.bridge.x_end / 0.25) + 1)
+    lines = InfluenceLines(tuple(s.name for s in sens), np.array([2.0]), x,
+                           influence_lines(built.bridge, sens, x, 2.0)[None], np.zeros((1, len(sens))))
+    lines.to_csv(tmp_path / "lines.csv")
+    text = scen.read_text() + '\n[bwim]\ninfluence_lines = "lines.csv"\n'
+    (tmp_path / "bridge.toml").write_text(text)
+    event = sorted(events.glob("beam25-*.json"))[0]
+    out = process_event(str(event), str(tmp_path / "bridge.toml"))
+    assert out["status"] == "done", out
+    v = out["vehicles"][0]
+    assert v["bwim_calibrated_gross_weight_N"] == pytest.approx(v["bwim_gross_weight_N"], rel=0.01)
+    with Store(tmp_path / "r.sqlite") as s:
+        s.register([("e1", str(event))])
+        s.record_success("e1", bridge_id="b", timestamp=None, objective=out["objective"], evaluations=1,
+                         elapsed_s=1.0, vehicles=out["vehicles"], parameters=out["parameters"])
+        row = s.rows("SELECT bwim_calibrated_gross_weight_N FROM vehicles")[0]
+        assert row[0] == pytest.approx(v["bwim_calibrated_gross_weight_N"])
+    from vbident.monitor.report import write_report
+    html = write_report(tmp_path / "r.sqlite", tmp_path / "r.html").read_text()
+    assert "B-WIM (calibrated lines)" in html

@@ -102,3 +102,21 @@ def test_tabulated_road_used_by_the_simulator_matches_the_exact_sum():
     assert np.max(np.abs(tab.elevation(x) - road.elevation(x))) < 1e-8 * np.abs(road.elevation(x)).max()
     assert np.max(np.abs(tab.slope(x) - road.slope(x))) < 1e-5 * np.abs(road.slope(x)).max()
     assert road.tabulated(-20.0, 30.0) .spline is tab.spline            # cached, reused
+
+
+def test_a_sensor_gain_scales_its_reading_and_is_validated():
+    """``[[sensors]] gain``: the channel reads gain x the response (a sensor's calibration factor)."""
+    from vbident import BeamBridge
+    from vbident.sensors import Sensor
+    from vbident.simulate import Crossing
+    from vbident.vehicles import Vehicle
+    beam = BeamBridge(length=20.0, youngs_modulus=3e10, second_moment=1.0, mass_per_length=1e4, modes=4,
+                      damping_ratio=0.02, bottom_fibre=0.5)
+    veh = [Vehicle("sdof", {"mass": 1e4, "stiffness": 1e6, "damping": 1e4}, speed=15.0)]
+    plain = [Sensor("d", "displacement", 10.0), Sensor("e", "strain", 7.0)]
+    gained = [Sensor("d", "displacement", 10.0, gain=1.05), Sensor("e", "strain", 7.0, gain=0.9)]
+    a = Crossing(beam, veh, plain, dt=2e-3).simulate().responses[0]
+    b = Crossing(beam, veh, gained, dt=2e-3).simulate().responses[0]
+    assert np.allclose(b[0], 1.05 * a[0], rtol=1e-12, atol=0) and np.allclose(b[1], 0.9 * a[1], rtol=1e-12, atol=0)
+    with pytest.raises(ValueError, match="gain must be > 0"):
+        Sensor("d", "displacement", 1.0, gain=0.0)

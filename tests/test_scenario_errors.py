@@ -261,7 +261,7 @@ def test_unknown_sensor_key_suggests(example):
     example["sensors"][1]["nmae"] = example["sensors"][1].pop("name")
     msg = validation_error(example)
     assert_parts(msg, "sensors[1]", "unknown key 'nmae'", "did you mean 'name'?",
-                 "allowed: kind, name, x, y")
+                 "allowed: gain, kind, name, x, y")
 
 
 def test_unknown_top_level_table_suggests(example):
@@ -584,3 +584,10 @@ def test_dt_longer_than_the_crossing(example, tmp_path):
         built = build_scenario(validate_scenario(example, SOURCE), tmp_path, SOURCE)
         built.crossing()
 
+
+
+@pytest.mark.parametrize("value", [0.0, -1.05])
+def test_sensor_gain_must_be_positive(example, value):
+    example["sensors"][0]["gain"] = value
+    msg = validation_error(example)
+    assert_parts(msg, "sensors[0].gain", "greater than 0")

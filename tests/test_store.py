@@ -75,3 +75,18 @@ def test_killed_writer_leaves_every_event_complete_or_pending(tmp_path):
             s.record_success(e, bridge_id="b", timestamp=None, objective=0.0, evaluations=1, elapsed_s=0.0,
                              vehicles=VEH, parameters=PAR)
         assert s.count("done") == 400 and not s.pending()
+
+
+def test_a_store_from_before_the_calibrated_bwim_column_gains_it(tmp_path):
+    db = tmp_path / "old.sqlite"
+    con = sqlite3.connect(db)
+    con.executescript("""CREATE TABLE events (event_id TEXT PRIMARY KEY, bridge_id TEXT, file TEXT NOT NULL,
+        timestamp TEXT, status TEXT NOT NULL, error TEXT, objective REAL, evaluations INTEGER, elapsed_s REAL,
+        attempts INTEGER NOT NULL DEFAULT 0, started_at TEXT, finished_at TEXT);
+        CREATE TABLE vehicles (event_id TEXT NOT NULL, vehicle INTEGER NOT NULL, model TEXT, speed_mps REAL,
+        lane_y REAL, gross_weight_N REAL, gross_weight_std_N REAL, bwim_gross_weight_N REAL,
+        true_gross_weight_N REAL, road_class TEXT, noise REAL, PRIMARY KEY (event_id, vehicle));""")
+    con.close()
+    with Store(db) as s:
+        cols = [r[1] for r in s.db.execute("PRAGMA table_info(vehicles)")]
+        assert "bwim_calibrated_gross_weight_N" in cols

@@ -279,8 +279,8 @@ def calibrate(
     output: Path = typer.Option(..., "-o", "--output", help="calibrated modal model (.npz, for \\[bridge] kind = \"modal\"); "
                                                          "the report goes next to it as .json"),
 ) -> None:
-    """Update the bridge's modal model from crossings of a known vehicle (docs/calibration.md)."""
-    import dataclasses
+    """Update the bridge's modal model (and estimate the road and the B-WIM influence lines) from
+    crossings of a known vehicle (docs/calibration.md)."""
     import json
     import warnings
 
@@ -288,69 +288,57 @@ def calibrate(
     from rich.table import Table
 
     from vbident.bridge.files import write_modal_npz
-    from vbident.calibrate import Calibration, Run, calibrate as run_calibration
-    from vbident.measured import measured_time_span, read_measured_csv
+    from vbident.calibrate import as_modal, calibrate_scenario
     from vbident.scenario import load_scenario
-    from vbident.simulate import Crossing
-    from vbident.vehicles import MODELS
 
     _check_out("-o/--output", output, ".npz")
     built = load_scenario(scenario)
-    spec = built.spec.calibrate
-    if spec is None:
-        _fail(f"{scenario}: calibrate: missing (a [calibrate] table with update and [[calibrate.runs]])")
-    for i, v in enumerate(built.spec.vehicles):
-        missing = sorted(set(MODELS[v.model].parameters) - set(v.model_extra or {}))
-        if missing:
-            _fail(f"{scenario}: vehicles[{i}]: a calibration vehicle must be known: give every parameter of model "
-                  f"{v.model!r}; missing: {', '.join(missing)}")
-    names = [s.name for s in built.sensors]
-    sensors = spec.sensors if spec.sensors is not None else names
-    for k, n in enumerate(sensors):
-        if n not in names:
-            _fail(f"{scenario}: calibrate.sensors[{k}]: {n!r} is not a sensor (sensors: {', '.join(names)})")
-    kinds = [next(s.kind for s in built.sensors if s.name == n) for n in sensors]
-    runs = []
-    ref = built.vehicles[0].x0
-    for k, r in enumerate(spec.runs):
-        path = (built.base_dir / r.measured)
-        where = f"{scenario}: calibrate.runs[{k}].measured"
-        if not path.is_file():
-            _fail(f"{where}: {str(path)!r} does not exist (relative to the scenario's folder)" if not path.exists()
-                  else f"{where}: {str(path)!r} is not a file")
-        x0 = ref if r.x0 is None else r.x0
-        vehicles = [dataclasses.replace(v, speed=r.speed, x0=x0 + (v.x0 - ref)) for v in built.vehicles]
-        duration = r.duration if r.duration is not None else measured_time_span(path)[1]
-        try:
-            cr = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.spec.simulation.dt,
-                          duration=duration, **built.integration())
-        except ValueError as exc:
-            _fail(f"{scenario}: calibrate.runs[{k}]: {exc}")
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            data = read_measured_csv(path, sensors, cr.time, kinds=kinds)
-        for w in caught:
-            typer.echo(f"warning: {w.message}", err=True)
-        runs.append(Run(r.measured, cr, data.values))
-    try:
-        cal = Calibration(built.bridge, runs, sensors, list(spec.update), spec.update_modes, spec.prior_std)
-    except ValueError as exc:
-        _fail(f"{scenario}: calibrate: {exc}")
     console = Console(stderr=True)
-    with console.status(f"calibrating from {len(runs)} run(s)"):
-        result = run_calibration(cal, spec.max_iterations)
-    write_modal_npz(output, result.bridge)
-    report = output.with_suffix(".json")
-    report.write_text(json.dumps(result.to_dict(), indent=2))
-    table = Table(title=f"calibrated from {len(runs)} run(s): J {sum(result.objective_initial_per_run):.3e} -> "
-                        f"{result.objective:.3e}, {result.evaluations} simulations, {result.elapsed_s:.1f} s")
-    for col in ("item", "from", "to", "std", "determined"):
-        table.add_column(col, justify="left" if col == "item" else "right")
-    for it in result.items():
-        table.add_row(it["label"], f"{it['from']:.4g}", f"{it['to']:.4g}", f"{it['std']:.2g}",
-                      "yes" if it["determined"] else "no (the prior holds it)")
-    Console().print(table)
-    typer.echo(f"wrote {output} and {report}")
+    with console.status("calibrating") as status, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cal = calibrate_scenario(built, str(scenario), status=lambda text: status.update(text))
+    for w in caught:
+        typer.echo(f"warning: {w.message}", err=True)
+    result = cal.bridge
+    write_modal_npz(output, result.bridge if result is not None else as_modal(built.bridge))
+    written = [output]
+    report = dict(result.to_dict() if result is not None else {"update": []}, sensor_gains=cal.gains())
+    if cal.road is not None:
+        road_csv = output.with_name(output.stem + "_road.csv")
+        cal.road.to_csv(road_csv)
+        report["road"] = dict(cal.road.to_dict(), file=road_csv.name, rounds=cal.rounds)
+        written.append(road_csv)
+    if cal.influence is not None:
+        il_csv = output.with_name(output.stem + "_influence.csv")
+        cal.influence.to_csv(il_csv)
+        report["influence_lines"] = {"file": il_csv.name, "sensors": list(cal.influence.sensors),
+                                     "lanes": cal.influence.lanes.tolist(), "nodes": int(cal.influence.x.size),
+                                     "smoothing": cal.influence.smoothing.tolist()}
+        written.append(il_csv)
+    json_path = output.with_suffix(".json")
+    json_path.write_text(json.dumps(report, indent=2))
+    written.append(json_path)
+    out = Console()
+    if result is not None:
+        table = Table(title=f"bridge calibrated from {len(result.objective_per_run)} run(s): J "
+                            f"{sum(result.objective_initial_per_run):.3e} -> {result.objective:.3e}, "
+                            f"{result.evaluations} simulations, {result.elapsed_s:.1f} s")
+        for col in ("item", "from", "to", "std", "determined"):
+            table.add_column(col, justify="left" if col == "item" else "right")
+        for it in result.items():
+            table.add_row(it["label"], f"{it['from']:.4g}", f"{it['to']:.4g}", f"{it['std']:.2g}",
+                          "yes" if it["determined"] else "no (the prior holds it)")
+        out.print(table)
+    if cal.road is not None:
+        r = cal.road
+        out.print(f"road: {r.x.size} nodes every {r.x[1] - r.x[0]:g} m over x = {r.x[0]:.2f} .. {r.x[-1]:.2f} m, "
+                  f"RMS elevation {1e3 * np.sqrt(np.mean(r.elevation**2)):.2f} mm; J per run "
+                  f"{', '.join(f'{a:.3g} -> {b:.3g}' for a, b in zip(r.objective_initial_per_run, r.objective_per_run))} "
+                  f"({r.simulations} simulations, {r.elapsed_s:.1f} s)")
+    if cal.gains():
+        out.print("sensor gains (set [[sensors]] gain = ... in the scenarios that use the calibrated model): "
+                  + ", ".join(f"{n} {g:.4f}" for n, g in cal.gains().items()))
+    typer.echo("wrote " + ", ".join(str(p) for p in written))
 
 
 @app.command()

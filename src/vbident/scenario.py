@@ -254,6 +254,7 @@ class SensorSpec(_Section):
     kind: Literal["displacement", "acceleration", "strain"]
     x: FiniteFloat
     y: FiniteFloat = 0.0
+    gain: PosFloat = 1.0
 
     @field_validator("name")
     @classmethod
@@ -343,18 +344,47 @@ class CalibrateRunSpec(_Section):
     measured: str
     speed: PosFloat
     x0: FiniteFloat | None = None
+    y: FiniteFloat | None = None
     duration: PosFloat | None = None
 
 
 class CalibrateSpec(_Section):
     """``[calibrate]``: what to update and the runs (vbident.calibrate)."""
 
-    update: list[Literal["stiffness", "frequencies", "mass", "damping", "damping_per_mode", "gain"]] = Field(min_length=1)
+    update: list[Literal["stiffness", "frequencies", "mass", "damping", "damping_per_mode", "gain"]] = []
     update_modes: PosInt | None = None
     prior_std: PosFloat = 0.3
+    gain_prior_std: PosFloat = 0.05
     sensors: list[str] | None = None
     max_iterations: PosInt = 100
+    road: bool = False
+    road_class: str | None = None
+    road_spacing: PosFloat = 0.1
+    road_rounds: PosInt = 8
+    influence_spacing: PosFloat = 0.25
     runs: list[CalibrateRunSpec] = Field(min_length=1)
+
+    @field_validator("road_class")
+    @classmethod
+    def _known_road_class(cls, v: str | None) -> str | None:
+        if v is not None:
+            roughness_of_class(v)
+        return v
+
+    @model_validator(mode="after")
+    def _something_to_do(self):
+        if not self.update and not self.road:
+            raise ValueError("nothing to calibrate: give update = [...] (stiffness, frequencies, mass, damping, "
+                             "damping_per_mode, gain) and/or road = true")
+        return self
+
+
+class BwimSpec(_Section):
+    """``[bwim]``: the monitor's B-WIM baseline. ``influence_lines``: a file of calibrated lines
+    (``vbident calibrate`` writes ``<output>_influence.csv``), relative to the scenario; without
+    it the monitor computes only the model's lines."""
+
+    influence_lines: str | None = None
 
 
 class ScenarioSpec(_Section):
@@ -365,6 +395,7 @@ class ScenarioSpec(_Section):
     simulation: SimulationSpec
     identify: IdentifySpec | None = None
     calibrate: CalibrateSpec | None = None
+    bwim: BwimSpec | None = None
 
 
 # ---------------------------------------------------------------------------- errors
@@ -429,6 +460,8 @@ class BuiltScenario:
     vehicles: tuple[Vehicle, ...]
     road: Any
     sensors: tuple[Sensor, ...]
+    influence_lines: Any = None
+    """Calibrated B-WIM influence lines (``[bwim] influence_lines``), or None."""
 
     def integration(self) -> dict:
         """The scenario's ``[simulation]`` choices of integrator, as ``Crossing`` keywords (every
@@ -614,7 +647,7 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
             what = ("bridge.bottom_fibre" if isinstance(spec.bridge, BeamSpec)
                     else "strain_shapes in the modal file (or bridge.bottom_fibre for a line deck)")
             problems.append(f"{source}: sensors[{s}].kind: 'strain' needs {what}")
-        sensors.append(Sensor(sen.name, sen.kind, sen.x, sen.y))
+        sensors.append(Sensor(sen.name, sen.kind, sen.x, sen.y, sen.gain))
     if spec.identify is not None:
         for k, name in enumerate(spec.identify.sensors):
             if name not in names:
@@ -637,9 +670,21 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
             spec.identify.posterior_settings()
         except ValueError as exc:
             problems.append(f"{source}: identify: {exc}")
+    lines = None
+    if spec.bwim is not None and spec.bwim.influence_lines is not None:
+        from vbident.monitor.bwim import InfluenceLines
+        try:
+            lines = InfluenceLines.from_csv(base_dir / spec.bwim.influence_lines)
+        except DataFileError as exc:
+            problems.append(f"{source}: bwim.influence_lines: {exc}")
+        else:
+            unknown = [n for n in lines.sensors if n not in names]
+            if unknown:
+                problems.append(f"{source}: bwim.influence_lines: channel {unknown[0]!r} of the file is not a sensor "
+                                f"(sensors: {', '.join(sorted(names))})")
     if problems:
         raise ScenarioError("\n".join(problems))
-    built = BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors))
+    built = BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors), lines)
     problems = _check_crossing(built)
     if problems:
         raise ScenarioError("\n".join(problems))

@@ -30,16 +30,22 @@ class Sensor:
     kind: SensorKind
     x: float
     y: float = 0.0
+    gain: float = 1.0
+    """The sensor's calibration factor: it reads ``gain`` times the true response (1: exact;
+    ``vbident calibrate`` with ``update = ["gain"]`` estimates it)."""
 
     def __post_init__(self) -> None:
         if self.kind not in SENSOR_KINDS:
             raise ValueError(f"sensor kind {self.kind!r} is not one of {', '.join(SENSOR_KINDS)}")
+        if not (np.isfinite(self.gain) and self.gain > 0):
+            raise ValueError(f"sensor {self.name!r}: gain must be > 0, got {self.gain!r}")
 
 
 def sensor_shapes(bridge, sensors: list[Sensor]) -> tuple[np.ndarray, np.ndarray]:
     """Rows of modal shapes that turn ``xi`` (or ``xi''``) into each sensor's reading.
 
-    Returns ``(Ps, is_acc)``: Ps (S, m); is_acc (S,) True where the row multiplies ``xi''``.
+    Returns ``(Ps, is_acc)``: Ps (S, m), each row times the sensor's ``gain``; is_acc (S,) True
+    where the row multiplies ``xi''``.
     """
     m = bridge.n_modes
     Ps = np.zeros((len(sensors), m))
@@ -50,6 +56,7 @@ def sensor_shapes(bridge, sensors: list[Sensor]) -> tuple[np.ndarray, np.ndarray
         else:
             Ps[s] = bridge.shapes_at([sen.x], [sen.y])[0]
             is_acc[s] = sen.kind == "acceleration"
+        Ps[s] *= sen.gain
     return Ps, is_acc
 
 

@@ -71,6 +71,7 @@ def _sensor_rows(bridge, sensors: Sequence[Sensor]) -> np.ndarray:
             rows[k] = bridge.shapes_at([sen.x], [sen.y])[0]
         else:  # pragma: no cover - Sensor validates its kind
             raise ValueError(f"sensor {sen.name!r}: unknown kind {sen.kind!r}")
+        rows[k] *= sen.gain
     return rows
 
 
@@ -96,7 +97,7 @@ def influence_lines(bridge, sensors: Sequence[Sensor], xs, y: float = 0.0,
             raise ValueError("static_correction needs the bridge's exact static flexibility, known here "
                              f"only for a BeamBridge (got {type(bridge).__name__}): use the modal lines "
                              "with enough modes")
-        return np.stack([beam_influence_exact(bridge, s, xs) for s in sensors])
+        return np.stack([s.gain * beam_influence_exact(bridge, s, xs) for s in sensors])
     omega2 = omega_of(bridge) ** 2
     load = bridge.shapes_at(xs, np.full(xs.shape, float(y)))     # (nx, m), zero off the bridge
     return -(rows / omega2) @ load.T
@@ -337,23 +338,33 @@ def bwim_gross_weight(bridge, sensors: Sequence[Sensor], measured, time, speed: 
 
 
 def bwim_gross_weights(bridge, sensors: Sequence[Sensor], measured, time, vehicles, *,
-                       static_correction: bool = False, **kwargs) -> tuple[list[float], BwimResult]:
+                       static_correction: bool = False, lines: InfluenceLines | None = None,
+                       **kwargs) -> tuple[list[float], BwimResult]:
     """B-WIM of every vehicle of a record at once (multiple presence): ``vehicles`` is a list of
     ``(speed, x0, spacings, lane_y)``; each axle is given the influence lines of its own lane,
     all axles are fitted together by :func:`moses` (``kwargs`` as there) and each vehicle's
-    gross weight is the sum of its axles. Returns (gross weights in vehicle order, the fit)."""
+    gross weight is the sum of its axles. Returns (gross weights in vehicle order, the fit).
+
+    The lines are the model's (:func:`influence_lines` of ``bridge``) unless ``lines`` gives
+    calibrated ones (:func:`influence_from_runs`, the field practice; ``bridge`` is then not used)."""
     sensors = list(sensors)
     m = np.atleast_2d(np.asarray(measured, dtype=float))
     if m.shape[0] != len(sensors):
         raise ValueError(f"measured has {m.shape[0]} channels but {len(sensors)} sensors are given")
     if not vehicles:
         raise ValueError("no vehicles to weigh")
-    _sensor_rows(bridge, sensors)
+    if lines is None:
+        _sensor_rows(bridge, sensors)
+    else:
+        lines = lines.for_sensors([s.name for s in sensors])
     blocks, axles, owner = [], [], []
     for k, (speed, x0, spacings, lane_y) in enumerate(vehicles):
         ax = axle_positions(time, speed, x0, spacings)
         n, T = ax.shape
-        G = np.asarray(influence_lines(bridge, sensors, ax.ravel(), lane_y, static_correction=static_correction))
+        if lines is None:
+            G = np.asarray(influence_lines(bridge, sensors, ax.ravel(), lane_y, static_correction=static_correction))
+        else:
+            G = lines.at(ax.ravel(), lane_y)
         blocks.append(G.reshape(len(sensors), n, T))
         axles.append(ax)
         owner += [k] * n
@@ -363,3 +374,194 @@ def bwim_gross_weights(bridge, sensors: Sequence[Sensor], measured, time, vehicl
         for i in g:
             per[owner[i]] += float(w) / len(g)
     return per, result
+
+
+# ---------------------------------------------------------------------------- calibrated lines
+@dataclass(frozen=True)
+class InfluenceLines:
+    """Influence lines measured from calibration runs (:func:`influence_from_runs`), per lane.
+
+    Attributes
+    ----------
+    sensors : the channels' names.
+    lanes : (n_lanes,) lateral position y (m) of each calibrated lane.
+    x : (K,) strictly increasing positions of the line's nodes (m); the line is piecewise linear
+        between them and zero outside.
+    lines : (n_lanes, S, K) the ordinates (response per N of axle load).
+    smoothing : (n_lanes, S) the regularisation weight each line was fitted with (GCV's choice).
+    """
+
+    sensors: tuple[str, ...]
+    lanes: np.ndarray
+    x: np.ndarray
+    lines: np.ndarray
+    smoothing: np.ndarray
+
+    LANE_TOLERANCE = 1.0
+    """A vehicle's lane must be within this distance (m) of a calibrated lane."""
+
+    def lane(self, y: float) -> int:
+        k = int(np.argmin(np.abs(self.lanes - float(y))))
+        if not abs(self.lanes[k] - float(y)) <= self.LANE_TOLERANCE:
+            raise ValueError(f"no calibrated influence line for lane y = {float(y):g} m (calibrated lanes: "
+                             f"{', '.join(f'{v:g}' for v in self.lanes)} m, tolerance {self.LANE_TOLERANCE:g} m): "
+                             "add calibration runs in that lane")
+        return k
+
+    def for_sensors(self, names: Sequence[str]) -> "InfluenceLines":
+        """The lines of the channels ``names`` (in that order)."""
+        missing = [n for n in names if n not in self.sensors]
+        if missing:
+            raise ValueError(f"the influence lines have no channel {missing[0]!r} (they have "
+                             f"{', '.join(self.sensors)})")
+        idx = [self.sensors.index(n) for n in names]
+        return InfluenceLines(tuple(names), self.lanes, self.x, self.lines[:, idx], self.smoothing[:, idx])
+
+    def at(self, xs, y: float) -> np.ndarray:
+        """Ordinates (S, len(xs)) of lane ``y``'s lines at positions xs (zero off the nodes' span)."""
+        k = self.lane(y)
+        xs = np.asarray(xs, dtype=float).ravel()
+        return np.stack([np.interp(xs, self.x, v, left=0.0, right=0.0) for v in self.lines[k]])
+
+    def to_csv(self, path) -> None:
+        """Write ``lane_y,x,<sensor>...``: one row per lane and node."""
+        with open(path, "w") as f:
+            f.write(",".join(("lane_y", "x") + self.sensors) + "\n")
+            for k, y in enumerate(self.lanes):
+                for j, x in enumerate(self.x):
+                    f.write(",".join([repr(float(y)), repr(float(x))] + [repr(float(v)) for v in self.lines[k, :, j]])
+                            + "\n")
+
+    @classmethod
+    def from_csv(cls, path) -> "InfluenceLines":
+        """Read the file :meth:`to_csv` writes (every lane on the same nodes)."""
+        from vbident.errors import DataFileError
+        where = f"influence lines {str(path)!r}"
+        try:
+            with open(path, encoding="utf-8-sig") as f:
+                header = f.readline().strip().split(",")
+                rows = [line.split(",") for line in f if line.strip()]
+        except (OSError, UnicodeDecodeError) as exc:
+            raise DataFileError(f"{where}: cannot be read ({exc})") from None
+        if header[:2] != ["lane_y", "x"] or len(header) < 3:
+            raise DataFileError(f"{where}: the header must be lane_y,x,<sensor>,... (got {','.join(header)[:200]!r})")
+        try:
+            a = np.array([[float(c) for c in r] for r in rows])
+        except ValueError as exc:
+            raise DataFileError(f"{where}: a value is not a number ({exc})") from None
+        if a.ndim != 2 or a.shape[0] < 2 or a.shape[1] != len(header) or not np.all(np.isfinite(a)):
+            raise DataFileError(f"{where}: needs >= 2 rows of {len(header)} finite numbers each")
+        lanes = np.unique(a[:, 0])
+        blocks = [a[a[:, 0] == y] for y in lanes]
+        x = blocks[0][:, 1]
+        if any(b.shape[0] != x.size or np.any(b[:, 1] != x) for b in blocks) or np.any(np.diff(x) <= 0):
+            raise DataFileError(f"{where}: every lane must list the same strictly increasing x")
+        lines = np.stack([b[:, 2:].T for b in blocks])
+        return cls(tuple(header[2:]), lanes, x, lines, np.full(lines.shape[:2], np.nan))
+
+
+def influence_from_runs(runs, sensors: Sequence[str], x, *, zero_ends: bool = True,
+                        smoothing: float | None = None) -> InfluenceLines:
+    """Influence lines from calibration runs of vehicles with known axle loads (matrix method of
+    OBrien, Quilligan and Karoumi 2006, regularised).
+
+    ``runs``: a sequence of ``(measured (S, T), time (T,), lane_y, axles)`` with ``axles`` a list
+    of ``(positions (T,), load_N)`` -- each axle's position at every sample (e.g. a row of
+    :func:`axle_positions`) and its static load. ``x``: the nodes of the piecewise-linear line
+    (e.g. every 0.25 m from 0 to the span; with ``zero_ends`` the line is held at zero on the
+    first and last node, the supports).
+
+    For each lane and channel the ordinates c minimise
+
+        sum_runs sum_t ( m(t) - sum_axles A_a IL(x_a(t)) )^2  +  lam * || D2 c ||^2
+
+    (D2: second differences, a smoothness penalty that damps the dynamic ripple the static model
+    cannot explain). ``lam`` is chosen per line by generalised cross-validation (minimise
+    ``n ||r||^2 / (n - tr H)^2`` over a log grid) unless ``smoothing`` gives it (relative to
+    ``trace(B^T B) / trace(D2^T D2)``). Runs whose lanes are within 1 m of each other are
+    fitted together as one lane; each vehicle's axles must all be in its run's lane.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    if x.size < 3 or np.any(np.diff(x) <= 0) or not np.all(np.isfinite(x)):
+        raise ValueError("influence nodes x must be >= 3 finite, strictly increasing positions")
+    sensors = tuple(sensors)
+    runs = list(runs)
+    if not runs:
+        raise ValueError("no calibration runs")
+    lanes: list[float] = []
+    members: list[list[int]] = []
+    for r, (_, _, y, _) in enumerate(runs):
+        near = [k for k, v in enumerate(lanes) if abs(v - float(y)) <= InfluenceLines.LANE_TOLERANCE]
+        if near:
+            members[near[0]].append(r)
+        else:
+            lanes.append(float(y))
+            members.append([r])
+    K = x.size
+    free = np.arange(1, K - 1) if zero_ends else np.arange(K)
+    D = np.diff(np.eye(K), n=2, axis=0)[:, free]
+    out = np.zeros((len(lanes), len(sensors), K))
+    lams = np.zeros((len(lanes), len(sensors)))
+    for k, idx in enumerate(members):
+        Bs, Ms = [], []
+        for r in idx:
+            m, t, _, axles = runs[r]
+            m = np.atleast_2d(np.asarray(m, dtype=float))
+            t = np.asarray(t, dtype=float).ravel()
+            if m.shape != (len(sensors), t.size):
+                raise ValueError(f"run {r}: measured has shape {m.shape}; expected ({len(sensors)}, {t.size})")
+            B = np.zeros((t.size, K))
+            for pos, load in axles:
+                B += float(load) * _hat_matrix(np.asarray(pos, dtype=float).ravel(), x)
+            Bs.append(B[:, free])
+            Ms.append(m.T)
+        B = np.concatenate(Bs)
+        M = np.concatenate(Ms)                       # (n, S)
+        if not np.any(B):
+            raise ValueError(f"lane y = {lanes[k]:g} m: no axle is ever on the nodes' span during the runs")
+        DtD = D.T @ D
+        base = np.trace(B.T @ B) / np.trace(DtD)
+        grid = np.array([smoothing]) if smoothing is not None else np.logspace(-6, 6, 49)
+        out[k][:, free], lams[k] = _smoothed_lines(Bs, Ms, DtD, base, grid)
+    return InfluenceLines(sensors, np.array(lanes), x, out, lams)
+
+
+def _smoothed_lines(Bs, Ms, DtD, base, grid):
+    """Ordinates (S, K_free) and the chosen weight (S,) of each channel's line: for each weight of
+    the grid the regularised normal equations; the weight minimising the leave-one-run-out
+    prediction error (with two or more runs: the dynamic ripple of one run, at another speed,
+    falls elsewhere in x, so fitting it is penalised) or else GCV."""
+    B, M = np.concatenate(Bs), np.concatenate(Ms)
+    BtB, BtM = B.T @ B, B.T @ M
+    S, n = M.shape[1], B.shape[0]
+    parts = [(b.T @ b, b.T @ m, b, m) for b, m in zip(Bs, Ms)]
+    scores = np.zeros((grid.size, S))
+    for g, lam in enumerate(grid):
+        A = BtB + lam * base * DtD
+        if len(parts) >= 2 and grid.size > 1:
+            for btb, btm, b, m in parts:          # fit without this run, predict it
+                c = np.linalg.solve(A - btb, BtM - btm)
+                scores[g] += np.sum((m - b @ c) ** 2, axis=0)
+        elif grid.size > 1:
+            c = np.linalg.solve(A, BtM)
+            dof = n - np.trace(np.linalg.solve(A, BtB))
+            scores[g] = n * np.sum((M - B @ c) ** 2, axis=0) / max(dof, 1.0) ** 2
+    best = np.argmin(scores, axis=0)
+    lines = np.zeros((S, B.shape[1]))
+    for s in range(S):
+        lines[s] = np.linalg.solve(BtB + grid[best[s]] * base * DtD, BtM[:, s])
+    return lines, grid[best]
+
+
+def _hat_matrix(pos: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(T, K): the piecewise-linear interpolation weights of the nodes x at positions pos (zero
+    outside [x_0, x_K-1])."""
+    T, K = pos.size, x.size
+    W = np.zeros((T, K))
+    on = (pos >= x[0]) & (pos <= x[-1])
+    j = np.clip(np.searchsorted(x, pos[on], side="right") - 1, 0, K - 2)
+    f = (pos[on] - x[j]) / (x[j + 1] - x[j])
+    rows = np.flatnonzero(on)
+    W[rows, j] = 1.0 - f
+    W[rows, j + 1] = f
+    return W

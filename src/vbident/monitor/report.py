@@ -64,9 +64,12 @@ def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0, 
         x = v.get(key)
         return None if (t in (None, 0) or x is None) else (x - t) / t * 100.0
 
+    calibrated = any(v.get("bwim_calibrated_gross_weight_N") is not None for v in veh)
+    bwim_key = "bwim_calibrated_gross_weight_N" if calibrated else "bwim_gross_weight_N"
+    bwim_label = "B-WIM (calibrated lines)" if calibrated else "B-WIM (model lines)"
     for v in veh:
         v["err"] = err(v, "gross_weight_N")
-        v["bwim_err"] = err(v, "bwim_gross_weight_N")
+        v["bwim_err"] = err(v, bwim_key)
     parts = [f"<h1>vbident monitoring report</h1><p>{counts['done']} events identified, {counts['failed']} failed, "
              f"{counts['pending']} pending; {len(veh)} vehicles.</p>"]
     if veh:
@@ -83,7 +86,7 @@ def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0, 
         ax.hist([v["err"] for v in known], bins=20, alpha=0.7, label="vbident")
         b = [v["bwim_err"] for v in known if v["bwim_err"] is not None]
         if b:
-            ax.hist(b, bins=20, alpha=0.5, label="B-WIM (Moses)")
+            ax.hist(b, bins=20, alpha=0.5, label=bwim_label)
         ax.set_xlabel("gross weight error [%]")
         ax.legend()
         fig.tight_layout()
@@ -109,14 +112,14 @@ def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0, 
                      f"the tolerance; COST 323: the 95 % lower confidence bound pi on the share within the tolerance "
                      f"(normal errors, from the set's mean, standard deviation and size) is at least pi0 = {pi0:g}.</p>" +
                      _table(["set", "vehicles", "mean error %", "std %", "class (empirical)", "class (COST 323, pi)",
-                             "B-WIM mean %", "B-WIM std %", "B-WIM class (empirical)", "B-WIM class (COST 323, pi)"],
+                             f"{bwim_label} mean %", "std %", "class (empirical)", "class (COST 323, pi)"],
                             rows))
     over = [v for v in veh if v["gross_weight_N"] > overweight_kN * 1e3]
     parts.append(f"<h2>Overweight vehicles (identified gross weight above {overweight_kN:g} kN)</h2>" +
-                 _table(["event", "vehicle", "time", "gross weight kN", "std kN", "B-WIM kN", "speed m/s"],
+                 _table(["event", "vehicle", "time", "gross weight kN", "std kN", f"{bwim_label} kN", "speed m/s"],
                         [(v["event_id"], v["vehicle"], v["timestamp"], f"{v['gross_weight_N'] / 1e3:.1f}",
                           f"{(v['gross_weight_std_N'] or 0) / 1e3:.1f}",
-                          "–" if v["bwim_gross_weight_N"] is None else f"{v['bwim_gross_weight_N'] / 1e3:.1f}",
+                          "–" if v[bwim_key] is None else f"{v[bwim_key] / 1e3:.1f}",
                           f"{v['speed_mps']:.1f}") for v in over]))
     if failed:
         parts.append("<h2>Failed events</h2>" + _table(["event", "reason"], [(f["event_id"], f["error"]) for f in failed]))

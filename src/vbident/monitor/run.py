@@ -61,7 +61,7 @@ def process_event(event_path: str, scenario_path: str) -> dict:
 
 def _process(event_path: str, scenario_path: str, t0: float) -> dict:
     from vbident.identify import Parameter, identify
-    from vbident.monitor.bwim import bwim_gross_weights, vehicle_axles
+    from vbident.monitor.bwim import vehicle_axles
     from vbident.monitor.events import read_event
     from vbident.simulate import Crossing
     from vbident.vehicles import Vehicle
@@ -89,25 +89,29 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
     measured = np.array([np.interp(crossing.time, event.time, event.data[r]) for r in rows])
     kinds = {s.name: s.kind for s in built.sensors}
     static = [s for s in spec.sensors if kinds[s] in ("displacement", "strain")]
-    bwim = [None] * len(vehicles)
+    bwim = bwim_cal = [None] * len(vehicles)
     if static:                                           # Moses B-WIM, every vehicle at once
         info_b = []
         for info, v in zip(event.vehicles, vehicles):
             spacings = info.axle_spacings_m if info.axle_spacings_m is not None else vehicle_axles(v)[0]
             info_b.append((info.speed_mps, info.x0, list(spacings), info.lane_y))
-        try:
-            sel = [spec.sensors.index(s) for s in static]
-            sens = [next(x for x in built.sensors if x.name == s) for s in static]
-            bwim = bwim_gross_weights(built.bridge, sens, measured[sel], crossing.time, info_b)[0]
-        except (ValueError, np.linalg.LinAlgError):
-            bwim = [None] * len(vehicles)
+        sel = [spec.sensors.index(s) for s in static]
+        sens = [next(x for x in built.sensors if x.name == s) for s in static]
+        bwim = _bwim_or_none(built.bridge, sens, measured[sel], crossing.time, info_b)
+        lines = built.influence_lines
+        if lines is not None:                            # the calibrated lines' channels among the static ones
+            have = [k for k, s in enumerate(static) if s in lines.sensors]
+            if have:
+                bwim_cal = _bwim_or_none(None, [sens[k] for k in have], measured[[sel[k] for k in have]],
+                                         crossing.time, info_b, lines=lines)
+    seed = [c if c is not None else m for c, m in zip(bwim_cal, bwim)]
     params = []
     for i, k in enumerate(templates):
         for p in spec.parameters:
             if p.vehicle == k:
                 initial = p.initial
-                if p.name == "body_mass" and bwim[i] is not None:
-                    initial = _body_mass_for(vehicles[i], bwim[i], p)
+                if p.name == "body_mass" and seed[i] is not None:
+                    initial = _body_mass_for(vehicles[i], seed[i], p)
                 params.append(Parameter(i, p.name, p.lower, p.upper, initial, None, p.log))
     result = identify(crossing, params, spec.sensors, measured, spec.settings())
     out_vehicles = []
@@ -117,7 +121,7 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
         g = result.gross_weight[i]
         out_vehicles.append({"vehicle": i, "model": v.model, "speed_mps": info.speed_mps, "lane_y": info.lane_y,
                              "gross_weight_N": g["value_N"], "gross_weight_std_N": g["std_N"],
-                             "bwim_gross_weight_N": bwim[i],
+                             "bwim_gross_weight_N": bwim[i], "bwim_calibrated_gross_weight_N": bwim_cal[i],
                              "true_gross_weight_N": true_w[i] if i < len(true_w) else None,
                              "road_class": truth.get("road_class"), "noise": truth.get("noise")})
     return {"status": "done", "bridge_id": event.bridge_id, "timestamp": event.timestamp.isoformat(),
@@ -125,6 +129,16 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
             "elapsed_s": time.perf_counter() - t0, "vehicles": out_vehicles,
             "parameters": [{"vehicle": p.vehicle, "name": p.name, "value": p.value, "std": p.std}
                            for p in result.parameters]}
+
+
+def _bwim_or_none(bridge, sensors, measured, time, vehicles, **kwargs) -> list:
+    """B-WIM gross weights of the event's vehicles, or None each where the fit is refused (a
+    baseline must not fail the event)."""
+    from vbident.monitor.bwim import bwim_gross_weights
+    try:
+        return bwim_gross_weights(bridge, sensors, measured, time, vehicles, **kwargs)[0]
+    except (ValueError, np.linalg.LinAlgError):
+        return [None] * len(vehicles)
 
 
 def _body_mass_for(vehicle, gross_weight_N: float, p) -> float:

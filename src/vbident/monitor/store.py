@@ -6,7 +6,10 @@ Schema (every value from an event reaches SQL only as a bound parameter):
            evaluations, elapsed_s, attempts, started_at, finished_at)
         status: 'pending' | 'done' | 'failed'
     vehicles(event_id, vehicle, model, speed_mps, lane_y, gross_weight_N, gross_weight_std_N,
-             bwim_gross_weight_N, true_gross_weight_N, road_class, noise)   key (event_id, vehicle)
+             bwim_gross_weight_N, true_gross_weight_N, road_class, noise,
+             bwim_calibrated_gross_weight_N)                               key (event_id, vehicle)
+        bwim_gross_weight_N: B-WIM with the model's influence lines; bwim_calibrated_gross_weight_N:
+        with the calibrated lines of the scenario's [bwim] influence_lines (NULL without them)
     parameters(event_id, vehicle, name, value, std)                          key (event_id, vehicle, name)
 
 Exactly-once processing: an event's results and its 'done' status are written in one
@@ -50,6 +53,7 @@ CREATE TABLE IF NOT EXISTS vehicles (
     true_gross_weight_N REAL,
     road_class TEXT,
     noise REAL,
+    bwim_calibrated_gross_weight_N REAL,
     PRIMARY KEY (event_id, vehicle)
 );
 CREATE TABLE IF NOT EXISTS parameters (
@@ -63,7 +67,8 @@ CREATE TABLE IF NOT EXISTS parameters (
 """
 
 VEHICLE_COLUMNS = ("model", "speed_mps", "lane_y", "gross_weight_N", "gross_weight_std_N",
-                   "bwim_gross_weight_N", "true_gross_weight_N", "road_class", "noise")
+                   "bwim_gross_weight_N", "true_gross_weight_N", "road_class", "noise",
+                   "bwim_calibrated_gross_weight_N")
 
 
 def _now() -> str:
@@ -79,6 +84,9 @@ class Store:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA foreign_keys=ON")
         self.db.executescript(SCHEMA)
+        have = {r[1] for r in self.db.execute("PRAGMA table_info(vehicles)")}
+        if "bwim_calibrated_gross_weight_N" not in have:          # a store written before the column existed
+            self.db.execute("ALTER TABLE vehicles ADD COLUMN bwim_calibrated_gross_weight_N REAL")
 
     def close(self) -> None:
         self.db.close()
