@@ -11,6 +11,10 @@ deflection-updated model and on the calibrated one: the two-axle simplification 
 the three-axle model, from deflection and from strain.
 
     python benchmarks/bench_calibrate_field.py stiffness,mass,damping 5
+    python benchmarks/bench_calibrate_field.py fe:deck_modulus,fe:girder_modulus,fe:bearing_modulus,fe:deck_density
+
+``fe:<input>`` items rebuild the finite-element model with that input updated (the girder
+model's moduli, densities, section properties; vbident.calibrate.fe_parameters).
 """
 
 from __future__ import annotations
@@ -46,7 +50,12 @@ def main(argv=None) -> int:
         runs.append(Run(f"run{k + 1}", Crossing(other, [truck], sensors, road, dt=1e-3, duration=tr.duration),
                         measured))
     t0 = time.perf_counter()
-    res = calibrate(Calibration(other, runs, names, update, update_modes=update_modes))
+    fe_model = DEFLECTION_UPDATED if any(u.startswith("fe:") for u in update) else None
+    res = calibrate(Calibration(other, runs, names, update, update_modes=update_modes, fe_model=fe_model))
+    for it in res.items():
+        if it["item"] == "fe":
+            print(f"{it['label']}: {it['input_from']:.4g} -> {it['input_to']:.4g} (truth "
+                  f"{getattr(STRAIN_UPDATED, it['label'][3:]):.4g}), std {100 * it['relative_std']:.2g} %")
     print(f"# calibration ({', '.join(update)}, update_modes {update_modes}) from 3 runs: "
           f"{time.perf_counter() - t0:.0f} s, {res.evaluations} simulations, "
           f"J {sum(res.objective_initial_per_run):.3g} -> {res.objective:.3g}")

@@ -40,7 +40,8 @@ from vbident.bridge.modal import ModalBridge
 from vbident.simulate import Crossing
 
 UPDATE_ITEMS = ("stiffness", "frequencies", "mass", "damping", "damping_per_mode", "gain")
-FACTOR_BOUNDS = {"stiffness": (0.25, 4.0), "frequencies": (0.5, 2.0), "mass": (0.25, 4.0), "gain": (0.5, 2.0)}
+FACTOR_BOUNDS = {"stiffness": (0.25, 4.0), "frequencies": (0.5, 2.0), "mass": (0.25, 4.0), "gain": (0.5, 2.0),
+                 "fe": (0.25, 4.0)}
 DAMPING_BOUNDS = (1e-4, 0.3)
 NOT_DETERMINED = 0.5
 """An item whose posterior std exceeds this share of its prior std is 'not determined'."""
@@ -81,6 +82,15 @@ def simulate_runs(bridge, runs: list[Run], sensors: list[str], gains=None, road=
     return out
 
 
+def fe_parameters(model) -> tuple[str, ...]:
+    """The inputs of a finite-element model (vbident.bridge.fe) that ``fe:<field>`` may update:
+    its positive float material and section fields (moduli, densities, thicknesses, section
+    properties), not the geometry of the mesh, the counts or the damping."""
+    skip = {"damping_ratio", "poisson_ratio", "span", "length", "width", "girder_spacing", "overhang"}
+    return tuple(f.name for f in dataclasses.fields(model)
+                 if f.name not in skip and isinstance(getattr(model, f.name), float) and getattr(model, f.name) > 0)
+
+
 def as_modal(bridge) -> ModalBridge:
     return bridge if isinstance(bridge, ModalBridge) else bridge.to_modal()
 
@@ -90,10 +100,18 @@ class Calibration:
 
     def __init__(self, bridge, runs: list[Run], sensors: list[str], update: list[str], update_modes: int | None = None,
                  prior_std: float = 0.3, gain_prior_std: float = 0.05, road: "RoadBasis | None" = None,
-                 road_noise_std: float | None = None):
-        bad = [u for u in update if u not in UPDATE_ITEMS]
+                 road_noise_std: float | None = None, fe_model=None):
+        self.fe_model = fe_model
+        fe_fields = fe_parameters(fe_model) if fe_model is not None else ()
+        bad = [u for u in update if u not in UPDATE_ITEMS and not u.startswith("fe:")]
         if bad:
-            raise ValueError(f"update: {bad[0]!r} is not supported (allowed: {', '.join(UPDATE_ITEMS)})")
+            raise ValueError(f"update: {bad[0]!r} is not supported (allowed: {', '.join(UPDATE_ITEMS)}, and "
+                             "fe:<field> of a slab or girder model)")
+        for u in update:
+            if u.startswith("fe:") and u[3:] not in fe_fields:
+                raise ValueError(f"update: {u!r}: " + (f"not a material or section input of the {type(fe_model).__name__} "
+                                 f"(allowed: {', '.join('fe:' + f for f in fe_fields)})" if fe_model is not None else
+                                 "fe:<field> items need a finite-element bridge ([bridge] kind = \"slab\" or \"girder\")"))
         if not update:
             raise ValueError("update: give at least one item (allowed: " + ", ".join(UPDATE_ITEMS) + ")")
         if len(set(update)) != len(update):
@@ -135,6 +153,9 @@ class Calibration:
                 start = float(np.mean(z0)) if np.mean(z0) > 0 else 0.01
                 unknowns.append(Unknown(item, None, "damping ratio", np.log(np.clip(start, *DAMPING_BOUNDS)),
                                         *np.log(DAMPING_BOUNDS), None))
+            elif item.startswith("fe:"):
+                lo, hi = FACTOR_BOUNDS["fe"]
+                unknowns.append(Unknown("fe", None, item[3:], 0.0, np.log(lo), np.log(hi), self.prior_std))
             else:
                 unknowns += [Unknown(item, n, f"damping ratio {n + 1}",
                                      np.log(np.clip(z0[n] if z0[n] > 0 else 0.01, *DAMPING_BOUNDS)),
@@ -161,8 +182,27 @@ class Calibration:
     def x0(self) -> np.ndarray:
         return np.array([u.x0 for u in self.unknowns])
 
+    def _fe_base(self, x: np.ndarray) -> ModalBridge:
+        """The initial model, or -- with fe: items -- the finite-element model rebuilt with those
+        inputs times their factors (the last few builds are kept: a finite-difference step in
+        another item reuses them)."""
+        fe_items = [(u.label, v) for u, v in zip(self.unknowns, x) if u.item == "fe"]
+        if not fe_items:
+            return self.base
+        key = tuple(float(v) for _, v in fe_items)
+        cache = self.__dict__.setdefault("_fe_cache", {})
+        if key not in cache:
+            from vbident.bridge import fe
+            model = dataclasses.replace(self.fe_model, **{f: getattr(self.fe_model, f) * float(np.exp(v))
+                                                          for f, v in fe_items})
+            build = fe.slab_bridge if isinstance(model, fe.SlabModel) else fe.girder_bridge
+            if len(cache) >= 8:
+                cache.pop(next(iter(cache)))
+            cache[key] = build(model, use_cache=False)
+        return cache[key]
+
     def bridge_of(self, x: np.ndarray) -> ModalBridge:
-        b = self.base
+        b = self._fe_base(x)
         f = b.frequencies_hz.copy()
         z = b.damping_ratios.copy()
         shape_scale = 1.0
@@ -257,6 +297,9 @@ class CalibrationResult:
             rows.append({"item": u.item, "label": u.label, "index": u.index, "kind": kind, "from": start,
                          "to": value, "std": float(value * s), "relative_std": float(s),
                          "determined": determined})
+            if u.item == "fe":                             # the finite-element input itself
+                initial = float(getattr(cal.fe_model, u.label))
+                rows[-1].update(label=f"fe:{u.label}", input_from=initial, input_to=initial * value)
         return rows
 
     def to_dict(self) -> dict:
@@ -303,7 +346,8 @@ def calibrate(cal: Calibration, max_iterations: int = 100) -> CalibrationResult:
 
     # from the unregularised optimum and from the initial model (the first pass may have drifted
     # along a direction only the prior pins): the lower regularised objective wins
-    sol = min((least_squares(fun, start, **kw) for start in (first.x, x0)), key=lambda r: r.cost)
+    starts = (first.x,) if any(u.item == "fe" for u in cal.unknowns) else (first.x, x0)   # FE rebuilds are dear
+    sol = min((least_squares(fun, start, **kw) for start in starts), key=lambda r: r.cost)
     J = sol.jac
     try:
         cov = s * s * np.linalg.inv(J.T @ J)
@@ -645,7 +689,8 @@ class JointResult:
 def calibrate_bridge_and_road(initial_bridge, runs: list[Run], sensors: list[str], update: list[str], *,
                               roughness: float | None = None, road_spacing: float = ROAD_SPACING,
                               rounds: int = 8, update_modes: int | None = None, prior_std: float = 0.3,
-                              gain_prior_std: float = 0.05, max_iterations: int = 100, status=None) -> JointResult:
+                              gain_prior_std: float = 0.05, max_iterations: int = 100, fe_model=None,
+                              status=None) -> JointResult:
     """The bridge (``update``) and, with ``roughness`` (the road prior's Gd(0.1), m^3), the road.
 
     Both unknown: in rounds, the road on the current bridge (:func:`estimate_road`, which also
@@ -672,7 +717,8 @@ def calibrate_bridge_and_road(initial_bridge, runs: list[Run], sensors: list[str
         if update:
             say(f"calibrating the bridge from {len(runs)} run(s){label}")
             cal = Calibration(initial_bridge, runs, sensors, list(update), update_modes, prior_std, gain_prior_std,
-                              road=basis, road_noise_std=None if road_est is None else road_est.noise_std)
+                              road=basis, road_noise_std=None if road_est is None else road_est.noise_std,
+                              fe_model=fe_model)
             bridge_result = calibrate(cal, max_iterations)
             bridge = bridge_result.bridge
             gains = cal.gains(bridge_result.x)
@@ -690,6 +736,7 @@ def calibrate_scenario(built, source: str, status=None) -> ScenarioCalibration:
     ``[calibrate]`` choices, then the influence lines of the static channels from the runs (on
     the estimated road, if any). ``status(text)`` is told each step."""
     from vbident.errors import ScenarioError
+    from vbident.scenario import fe_model_of
     spec = built.spec.calibrate
     runs, sensors, kinds = scenario_runs(built, source)
     gd = road_prior(built, source) if spec.road else None
@@ -698,7 +745,7 @@ def calibrate_scenario(built, source: str, status=None) -> ScenarioCalibration:
                                           road_spacing=spec.road_spacing, rounds=spec.road_rounds,
                                           update_modes=spec.update_modes, prior_std=spec.prior_std,
                                           gain_prior_std=spec.gain_prior_std, max_iterations=spec.max_iterations,
-                                          status=status)
+                                          fe_model=fe_model_of(built.spec.bridge), status=status)
         if joint.road is not None:
             runs = _with_road(runs, joint.road.road())
         if status is not None:

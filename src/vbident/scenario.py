@@ -351,7 +351,7 @@ class CalibrateRunSpec(_Section):
 class CalibrateSpec(_Section):
     """``[calibrate]``: what to update and the runs (vbident.calibrate)."""
 
-    update: list[Literal["stiffness", "frequencies", "mass", "damping", "damping_per_mode", "gain"]] = []
+    update: list[str] = []
     update_modes: PosInt | None = None
     prior_std: PosFloat = 0.3
     gain_prior_std: PosFloat = 0.05
@@ -363,6 +363,16 @@ class CalibrateSpec(_Section):
     road_rounds: PosInt = 8
     influence_spacing: PosFloat = 0.25
     runs: list[CalibrateRunSpec] = Field(min_length=1)
+
+    @field_validator("update")
+    @classmethod
+    def _known_items(cls, v: list[str]) -> list[str]:
+        from vbident.calibrate import UPDATE_ITEMS
+        for item in v:
+            if item not in UPDATE_ITEMS and not item.startswith("fe:"):
+                raise ValueError(f"{item!r} is not an update item{_did_you_mean(item, UPDATE_ITEMS)} (allowed: "
+                                 f"{', '.join(UPDATE_ITEMS)}, or fe:<input> of a slab or girder model)")
+        return v
 
     @field_validator("road_class")
     @classmethod
@@ -534,16 +544,24 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
     return problems
 
 
+def fe_model_of(spec):
+    """The finite-element model (vbident.bridge.fe.SlabModel or GirderModel) a ``[bridge]`` of
+    kind slab or girder describes, or None for the other kinds."""
+    if not isinstance(spec, (SlabSpec, GirderSpec)):
+        return None
+    from vbident.bridge import fe
+    fields = spec.model_dump(exclude={"kind"}, exclude_none=True)
+    if "mesh" in fields:
+        fields["mesh"] = tuple(fields["mesh"])
+    return fe.SlabModel(**fields) if isinstance(spec, SlabSpec) else fe.GirderModel(**fields)
+
+
 def _build_bridge(spec, base_dir: Path, source: str):
     if isinstance(spec, (SlabSpec, GirderSpec)):
         from vbident.bridge import fe
-        fields = spec.model_dump(exclude={"kind"}, exclude_none=True)
-        if "mesh" in fields:
-            fields["mesh"] = tuple(fields["mesh"])
         try:
-            if isinstance(spec, SlabSpec):
-                return fe.slab_bridge(fe.SlabModel(**fields))
-            return fe.girder_bridge(fe.GirderModel(**fields))
+            model = fe_model_of(spec)
+            return fe.slab_bridge(model) if isinstance(spec, SlabSpec) else fe.girder_bridge(model)
         except ValueError as exc:
             raise ScenarioError(f"{source}: bridge: {exc}") from None
         except RuntimeError as exc:
