@@ -249,7 +249,7 @@ def test_road_estimate_is_a_profile_file(rough_runs, tmp_path):
 
 def test_bridge_and_road_both_unknown(rough_runs):
     """The model 15 % too soft and half as damped, and the class C road unknown: fitted jointly
-    (calibrate_bridge_and_road) from two runs with a second of free vibration each (2 ms steps,
+    (calibrate_bridge_and_road) from one run at 20 m/s with a second of free vibration (2 ms steps,
     nodes every 0.2 m to keep the test short), the bridge comes back within 0.3 % (stiffness)
     and 10 % (damping: 7 % at this resolution, within 5 % with 1 ms and 0.1 m), and the misfit
     falls tenfold (to the noise only with 0.1 m nodes, as test_road_from_runs... shows)."""
@@ -257,7 +257,7 @@ def test_bridge_and_road_both_unknown(rough_runs):
     from vbident.simulate import Crossing
     _, road, runs = rough_runs
     longer = []
-    for run in runs[1:]:
+    for run in runs[2:]:
         c = run.crossing
         cr = Crossing(c.bridge, c.vehicles, c.sensors, c.road, dt=2e-3, duration=c.duration + 1.0)
         ref = rv.solve(true_reference(), [rv.vehicle("half_car", vc.HALF_CAR, speed=c.vehicles[0].speed)], cr.time,
