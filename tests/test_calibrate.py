@@ -251,7 +251,7 @@ def test_bridge_and_road_both_unknown(rough_runs):
     """The model 15 % too soft and half as damped, and the class C road unknown: fitted jointly
     (calibrate_bridge_and_road) from one run at 20 m/s with a second of free vibration (2 ms steps,
     nodes every 0.2 m to keep the test short), the bridge comes back within 0.3 % (stiffness)
-    and 10 % (damping: 7 % at this resolution, within 5 % with 1 ms and 0.1 m), and the misfit
+    and 10 % (damping; with two runs, 1 ms and 0.1 m nodes it was within 5 %), and the misfit
     falls tenfold (to the noise only with 0.1 m nodes, as test_road_from_runs... shows)."""
     from vbident.calibrate import _with_road, calibrate_bridge_and_road
     from vbident.simulate import Crossing
