@@ -245,8 +245,6 @@ def true_scenario(root: Path, text: str, built, argv) -> str:
 def calibrated_scenario(root: Path, text: str, true_built, argv, seed: int) -> tuple[str, dict]:
     """Calibrate the model of ``text`` from runs of the known paper truck on the true bridge
     (``true_built``); returns the monitor scenario on the calibrated model and a summary."""
-    import numpy as np
-
     from vbident.bridge.files import write_modal_npz
     from vbident.calibrate import calibrate_scenario
     from vbident.csvfiles import write_responses_csv
@@ -277,9 +275,9 @@ def calibrated_scenario(root: Path, text: str, true_built, argv, seed: int) -> t
                 + "[simulation]\ndt = 0.002\n\n[calibrate]\nupdate = " + update
                 + ("\nroad = true\n" if road == "unknown" else "\n") + runs)
     (root / "calibrate.toml").write_text(cal_text)
-    cal = calibrate_scenario(load_scenario(root / "calibrate.toml"), "calibrate.toml")
     from vbident.calibrate import as_modal
     built = load_scenario(root / "calibrate.toml")
+    cal = calibrate_scenario(built, "calibrate.toml")
     write_modal_npz(root / "calibrated.npz", cal.bridge.bridge if cal.bridge is not None else as_modal(built.bridge))
     cal.influence.to_csv(root / "calibrated_influence.csv")
     rest = text.split("[road]", 1)[1]

@@ -176,7 +176,6 @@ class Calibration:
             self._L = np.linalg.cholesky(road.P).T                                       # P = L^T L
             self._zc = road.center if road.center is not None else np.zeros(road.x.size)
             self.runs = _with_road(runs, road.road(self._zc))
-        self.road_profile = None
 
     @property
     def x0(self) -> np.ndarray:
@@ -235,10 +234,11 @@ class Calibration:
         self.evaluations += len(self.runs)
         return simulate_runs(self.bridge_of(x), self.runs, self.sensors, self.gains(x))
 
-    def run_residuals(self, x: np.ndarray) -> list[np.ndarray]:
-        """Normalised residuals (S, T) of every run (identify's: each channel by its measured norm);
-        with a road basis, on the MAP profile for this bridge (kept in ``road_profile``)."""
+    def _residuals(self, x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray | None]:
+        """Normalised residuals (S, T) of every run and, with a road basis, the MAP profile for
+        this bridge (None without)."""
         sims = self.simulate(x)
+        z = None
         if self.road is not None:
             # the records are simulated on the current estimate z_c; a change dz of the profile adds
             # G dz (G of the last road basis): dz is the MAP of the linearised problem, so at a fixed
@@ -252,14 +252,20 @@ class Calibration:
                 for c, a in enumerate(row):
                     rhs -= g[c] ** 2 * (a.T @ (on_zc[k][c] / self.scales[k][c]))
             dz = np.linalg.solve(H, rhs)
-            self.road_profile = zc + dz
+            z = zc + dz
             sims = [g[:, None] * (f + Gk @ dz) for f, Gk in zip(on_zc, self.road.G)]
-        return [(s - run.measured) / sc[:, None] for s, run, sc in zip(sims, self.runs, self.scales)]
+        return [(s - run.measured) / sc[:, None] for s, run, sc in zip(sims, self.runs, self.scales)], z
+
+    def run_residuals(self, x: np.ndarray) -> list[np.ndarray]:
+        """Normalised residuals (S, T) of every run (identify's: each channel by its measured norm);
+        with a road basis, on the MAP profile for this bridge."""
+        return self._residuals(x)[0]
 
     def data_residuals(self, x: np.ndarray) -> np.ndarray:
-        r = np.concatenate([r.ravel() for r in self.run_residuals(x)])
-        if self.road is not None:                  # the profile's prior rows, s L z
-            r = np.concatenate([r, np.sqrt(self._road_s2) * (self._L @ self.road_profile)])
+        runs, z = self._residuals(x)
+        r = np.concatenate([r.ravel() for r in runs])
+        if z is not None:                          # the profile's prior rows, s L z
+            r = np.concatenate([r, np.sqrt(self._road_s2) * (self._L @ z)])
         return np.where(np.isfinite(r), r, 1e3)
 
     def objective_per_run(self, x: np.ndarray) -> list[float]:
@@ -421,17 +427,22 @@ class RoadEstimate:
                                   "noise variance re-estimated from the residual (n - trace of the hat matrix)"}
 
 
+def _reference_x(vehicle, t: np.ndarray) -> np.ndarray:
+    """The vehicle's reference point x(t) (its wheels are at x(t) + their offsets)."""
+    from vbident.interaction import Motion
+    return Motion(vehicle.x0, vehicle.speed, vehicle.acceleration, vehicle.speed_profile).at(t)[0]
+
+
 def wheel_path_span(runs: list[Run]) -> tuple[float, float, float]:
     """(lo, hi, end) over every run: the smallest x a wheel reaches, the largest x a wheel
     reaches while some wheel is still on the bridge (the road beyond no longer moves the
     bridge), and the largest x a wheel reaches during the record (m)."""
-    from vbident.interaction import Motion
     lo, hi, end = np.inf, -np.inf, -np.inf
     for run in runs:
         c = run.crossing
         t = c.time
-        X = np.concatenate([Motion(v.x0, v.speed, v.acceleration, v.speed_profile).at(t)[0][:, None]
-                            + v.wheel_offsets()[0][None, :] for v in c.vehicles], axis=1)      # (T, wheels)
+        X = np.concatenate([_reference_x(v, t)[:, None] + v.wheel_offsets()[0][None, :] for v in c.vehicles],
+                           axis=1)                                                               # (T, wheels)
         on = np.any((X >= c.bridge.x_start) & (X <= c.bridge.x_end), axis=1)
         lo, end = min(lo, X.min()), max(end, X.max())
         hi = max(hi, X[on].max() if np.any(on) else X.min())
@@ -553,7 +564,6 @@ def influence_lines_from_runs(runs: list[Run], sensors: list[str], kinds: list[s
     measured from the runs (:func:`vbident.monitor.bwim.influence_from_runs`): every axle of the
     runs' known vehicles at its position and static load, one lane per run (its first
     vehicle's y; the others must be in the same lane). None if no channel has a static line."""
-    from vbident.interaction import Motion
     from vbident.monitor.bwim import InfluenceLines, influence_from_runs, vehicle_axles
     static = [k for k, kind in enumerate(kinds) if kind in ("displacement", "strain")]
     if not static:
@@ -569,7 +579,7 @@ def influence_lines_from_runs(runs: list[Run], sensors: list[str], kinds: list[s
                              f"(y = {', '.join(f'{v.y:g}' for v in vs)} m)")
         axles = []
         for v in vs:
-            x = Motion(v.x0, v.speed, v.acceleration, v.speed_profile).at(run.crossing.time)[0]
+            x = _reference_x(v, run.crossing.time)
             spacings, loads = vehicle_axles(v)
             d = np.concatenate([[0.0], np.cumsum(spacings)])
             front = float(v.wheel_offsets()[0].max())
@@ -597,7 +607,7 @@ class ScenarioCalibration:
         return {n: float(v) for n, v in zip(self.sensors, g) if "gain" in self.bridge.calibration.update}
 
 
-def scenario_runs(built, source: str, road=None) -> tuple[list[Run], list[str], list[str]]:
+def scenario_runs(built, source: str) -> tuple[list[Run], list[str], list[str]]:
     """The calibration runs of a built scenario with a ``[calibrate]`` table: (runs, channel
     names, their kinds). Refuses (ScenarioError) what a calibration cannot use."""
     import dataclasses
@@ -635,7 +645,7 @@ def scenario_runs(built, source: str, road=None) -> tuple[list[Run], list[str], 
                     for v in built.vehicles]
         duration = r.duration if r.duration is not None else measured_time_span(path)[1]
         try:
-            cr = Crossing(built.bridge, vehicles, built.sensors, built.road if road is None else road,
+            cr = Crossing(built.bridge, vehicles, built.sensors, built.road,
                           dt=built.spec.simulation.dt, duration=duration, **built.integration())
         except ValueError as exc:
             raise ScenarioError(f"{source}: calibrate.runs[{k}]: {exc}") from None

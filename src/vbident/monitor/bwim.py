@@ -516,7 +516,6 @@ def influence_from_runs(runs, sensors: Sequence[str], x, *, zero_ends: bool = Tr
             Bs.append(B[:, free])
             Ms.append(m.T)
         B = np.concatenate(Bs)
-        M = np.concatenate(Ms)                       # (n, S)
         if not np.any(B):
             raise ValueError(f"lane y = {lanes[k]:g} m: no axle is ever on the nodes' span during the runs")
         DtD = D.T @ D
