@@ -277,7 +277,9 @@ def identify(
 def calibrate(
     scenario: Path = typer.Argument(..., help="scenario file (TOML) with the known vehicle(s) and a \\[calibrate] table"),
     output: Path = typer.Option(..., "-o", "--output", help="calibrated modal model (.npz, for \\[bridge] kind = \"modal\"); "
-                                                         "the report goes next to it as .json"),
+                                                         "next to it: the report (.json), the road profile "
+                                                         "(_road.csv, with road = true) and the influence lines "
+                                                         "(_influence.csv)"),
 ) -> None:
     """Update the bridge's modal model (and estimate the road and the B-WIM influence lines) from
     crossings of a known vehicle (docs/calibration.md)."""
