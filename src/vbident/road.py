@@ -28,10 +28,42 @@ bands of width dn between the default cut-offs ``n_min = 0.01`` and ``n_max = 4.
 P_k the exact integral of Gd over band k, so the variance of the profile is exactly the
 band-limited variance ``Gd(n0) n0^2 (1/n_min - 1/n_max)``; with narrow bands this is Eq. 9's
 ``sqrt(2 Gd(n_k) dn)``.
+
+Deterministic road features
+---------------------------
+A :class:`RoadFeature` is a ramp, a step (an expansion joint) or a bump of height ``h`` (m,
+positive up; negative: a drop or a pothole) whose transition starts at ``x = x_f`` (the same
+axis as above: negative on the approach) and lasts ``length = L > 0`` (m). With
+``s = (x - x_f) / L`` clipped to [0, 1]:
+
+    bump:  r_f(x) = h (1 - cos(2 pi s)) / 2 = h sin^2(pi s)       0 outside [x_f, x_f + L]  (C1)
+    step:  r_f(x) = h (1 - cos(pi s)) / 2   = h sin^2(pi s / 2)   h for x >= x_f + L         (C1)
+    ramp:  r_f(x) = h s                                           h for x >= x_f + L         (C0)
+
+and their slopes ``h pi / L sin(2 pi s)``, ``h pi / (2 L) sin(pi s)`` and ``h / L`` on
+[x_f, x_f + L), 0 elsewhere (at the ramp's two kinks the slope is the right-hand one). A step or
+a ramp stays at ``h`` for every larger x: a settled approach slab is a ramp of negative height
+followed by a step (or ramp) of the opposite height.
+
+:class:`FeatureRoad` adds any number of features to any base road (smooth, ISO 8608, a
+measured profile): ``r = r_base + sum_f r_f`` and likewise the slope. Its ``bandwidth`` (the
+simulator's highest spatial frequency of the road, which sets the ``exact`` integrator's
+substeps when an acceleration is measured) is the larger of the base's and
+``max_f 2 / L_f`` (cycle/m). ``2 / L`` is the first zero of the bump's spectrum, the end of
+its main lobe: 99.95 % of the bump's elevation energy and 98.9 % of its slope energy
+lie below it (the step's slope, a half sine of length L: 99.76 %), so the shortest wavelength
+the rule then resolves is half the feature's length and the cosine of the bump itself
+(1 / L cycle/m) advances at most half of ``ROAD_PHASE_PER_STEP`` per step. A ramp's kinks
+have no finite bandwidth (its slope spectrum decays as 1/n: 5 % of the slope energy lies
+above 2 / L); the same rule is used for it, and the kinks are resolved only to the step:
+the simulator holds the road linear over an internal step h_s, which is off by at most
+``(h / L) V h_s / 4`` (m) during the one step that contains a kink.
 """
 
 from __future__ import annotations
 
+import numbers
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -210,3 +242,243 @@ class ProfileRoad:
         from vbident.csvfiles import read_two_columns
         x, z = read_two_columns(path, ("x", "elevation"), "road profile", min_rows=4)
         return cls(x, z, source=f"road profile {str(path)!r}")
+
+
+# ---------------------------------------------------------------------- deterministic features
+FEATURE_KINDS = ("ramp", "step", "bump")
+"""The kinds of :class:`RoadFeature`."""
+
+FEATURE_FIELDS = ("kind", "x", "height", "length")
+"""The fields of a :class:`RoadFeature` (the keys of its mapping form, e.g. a TOML table)."""
+
+FEATURE_BANDWIDTH_FACTOR = 2.0
+"""A feature of transition length L counts as road content up to this / L cycle/m (module
+docstring: the end of the bump's spectral main lobe)."""
+
+
+@dataclass(frozen=True)
+class RoadFeature:
+    """A ramp, a step or a bump on the road (see the module docstring for the shapes).
+
+    Parameters
+    ----------
+    kind : ``"ramp"``, ``"step"`` or ``"bump"``.
+    x : float
+        Start of the transition along the bridge axis (m; 0 at the entry support, negative on
+        the approach).
+    height : float
+        Height ``h`` (m, positive up; negative for a drop or a pothole). A step or a ramp stays
+        at ``h`` beyond ``x + length``; a bump returns to 0.
+    length : float
+        Transition length ``L`` (m, > 0).
+
+    Raises
+    ------
+    ValueError
+        An unknown kind, a value that is not a finite number, or ``length <= 0``; the message
+        names the field, the value and what is allowed.
+
+    Examples
+    --------
+    >>> joint = RoadFeature("step", x=25.0, height=-0.01, length=0.05)
+    >>> float(joint.elevation(30.0))
+    -0.01
+    """
+
+    kind: str
+    x: float
+    height: float
+    length: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, str) or self.kind not in FEATURE_KINDS:
+            raise ValueError(f"road feature field 'kind' is {self.kind!r}; allowed: "
+                             f"{', '.join(repr(k) for k in FEATURE_KINDS)}")
+        for name in ("x", "height", "length"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise ValueError(f"road {self.kind} field {name!r} is {v!r}; allowed: a finite "
+                                 f"number (m)")
+            if not np.isfinite(float(v)):
+                raise ValueError(f"road {self.kind} field {name!r} is {v!r}; allowed: a finite "
+                                 f"number (m)")
+            object.__setattr__(self, name, float(v))
+        if not self.length > 0:
+            raise ValueError(f"road {self.kind} field 'length' is {self.length!r}; allowed: a "
+                             f"number > 0 (m)")
+
+    @classmethod
+    def from_dict(cls, data: Mapping, source: str = "road feature") -> "RoadFeature":
+        """A feature from a mapping with exactly the keys ``kind, x, height, length`` (e.g. a
+        TOML table); ``source`` prefixes the message of a missing or unknown key."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{source}: expected a table with keys {', '.join(FEATURE_FIELDS)}, "
+                             f"got {data!r}")
+        missing = [k for k in FEATURE_FIELDS if k not in data]
+        unknown = sorted(str(k) for k in data if k not in FEATURE_FIELDS)
+        if missing or unknown:
+            what = "; ".join(p for p in (f"missing {', '.join(missing)}" if missing else "",
+                                         f"unknown {', '.join(unknown)}" if unknown else "") if p)
+            raise ValueError(f"{source}: {what} (allowed keys: {', '.join(FEATURE_FIELDS)})")
+        return cls(**{k: data[k] for k in FEATURE_FIELDS})
+
+    def to_dict(self) -> dict:
+        """The mapping form (the inverse of :meth:`from_dict`)."""
+        return {"kind": self.kind, "x": self.x, "height": self.height, "length": self.length}
+
+    @property
+    def x_end(self) -> float:
+        """End of the transition, ``x + length`` (m)."""
+        return self.x + self.length
+
+    @property
+    def bandwidth(self) -> float:
+        """Highest spatial frequency counted for this feature, ``2 / length`` (cycle/m)."""
+        return FEATURE_BANDWIDTH_FACTOR / self.length
+
+    def _s(self, x: np.ndarray) -> np.ndarray:
+        return np.clip((x - self.x) / self.length, 0.0, 1.0)
+
+    def elevation(self, x) -> np.ndarray:
+        """Elevation ``r_f(x)`` of the feature alone (m)."""
+        x = np.asarray(x, dtype=float)
+        s, h = self._s(x), self.height
+        if self.kind == "bump":
+            inside = (x > self.x) & (x < self.x_end)
+            return np.where(inside, h * np.sin(np.pi * s) ** 2, 0.0)
+        if self.kind == "step":
+            return h * np.sin(0.5 * np.pi * s) ** 2
+        return h * s
+
+    def slope(self, x) -> np.ndarray:
+        """Slope ``dr_f/dx`` of the feature alone (on [x, x + length), 0 elsewhere)."""
+        x = np.asarray(x, dtype=float)
+        s, h, L = self._s(x), self.height, self.length
+        inside = (x >= self.x) & (x < self.x_end)
+        if self.kind == "bump":
+            d = h * np.pi / L * np.sin(2.0 * np.pi * s)
+        elif self.kind == "step":
+            d = h * 0.5 * np.pi / L * np.sin(np.pi * s)
+        else:
+            d = np.full_like(s, h / L)
+        return np.where(inside, d, 0.0)
+
+
+def _features_of(features) -> tuple[RoadFeature, ...]:
+    if isinstance(features, (RoadFeature, Mapping)):
+        features = [features]
+    if not isinstance(features, Iterable) or isinstance(features, str):
+        raise ValueError(f"road features must be a list of RoadFeature (or tables with keys "
+                         f"{', '.join(FEATURE_FIELDS)}), got {features!r}")
+    return tuple(f if isinstance(f, RoadFeature)
+                 else RoadFeature.from_dict(f, source=f"road feature {i + 1}")
+                 for i, f in enumerate(features))
+
+
+def _add_features(values: np.ndarray, x, features, what: str) -> np.ndarray:
+    out = np.array(values, dtype=float)
+    for f in features:
+        out = out + getattr(f, what)(x)
+    return out
+
+
+def _describe(road) -> str:
+    """A one-line description of a road (its arrays summarised)."""
+    if isinstance(road, HarmonicRoad):
+        n = np.asarray(road.wavenumbers)
+        span = f", {n.min():.4g}..{n.max():.4g} cycle/m" if n.size else ""
+        return f"HarmonicRoad({n.size} harmonics{span}, std {np.sqrt(road.variance):.4g} m)"
+    if isinstance(road, ProfileRoad):
+        return (f"ProfileRoad({road.source!r}, {road.x.size} stations, "
+                f"x = {road.x[0]:.6g}..{road.x[-1]:.6g} m)")
+    if isinstance(road, SmoothRoad):
+        return "SmoothRoad()"
+    return repr(road)
+
+
+@dataclass(frozen=True)
+class _FeatureTabulated:
+    """A base road's tabulated form (or the base itself) plus the features, exactly."""
+
+    base: object
+    features: tuple
+
+    def elevation(self, x):
+        return _add_features(self.base.elevation(x), x, self.features, "elevation")
+
+    def slope(self, x):
+        return _add_features(self.base.slope(x), x, self.features, "slope")
+
+
+class FeatureRoad:
+    """A base road with deterministic features added: ``r = r_base + sum_f r_f``.
+
+    Parameters
+    ----------
+    base : any road (:class:`SmoothRoad`, :class:`HarmonicRoad`, :class:`ProfileRoad`, ...);
+        None: smooth. A :class:`FeatureRoad` base is flattened (its features come first).
+    features : :class:`RoadFeature` objects or mappings with keys ``kind, x, height, length``.
+
+    Attributes
+    ----------
+    base : the base road.
+    features : tuple of :class:`RoadFeature`, in the order given.
+
+    Notes
+    -----
+    :meth:`elevation` and :meth:`slope` are exact (the base's own values plus the features').
+    :meth:`tabulated` is what the simulator evaluates: the base's tabulated spline where the base
+    has one (a :class:`HarmonicRoad`), the base itself otherwise, plus the features exactly (a
+    ramp's kink is never splined). A :class:`ProfileRoad` base keeps its range check: asking
+    outside its stations is an error, features or not. :attr:`bandwidth` is the larger of the
+    base's and ``max 2 / length`` over the features (module docstring).
+    """
+
+    def __init__(self, base, features):
+        base = SmoothRoad() if base is None else base
+        features = _features_of(features)
+        if isinstance(base, FeatureRoad):
+            base, features = base.base, base.features + features
+        self.base = base
+        self.features = features
+
+    def elevation(self, x) -> np.ndarray:
+        """Elevation (m) at x: the base's plus every feature's."""
+        return _add_features(self.base.elevation(x), x, self.features, "elevation")
+
+    def slope(self, x) -> np.ndarray:
+        """Slope dr/dx at x: the base's plus every feature's."""
+        return _add_features(self.base.slope(x), x, self.features, "slope")
+
+    def tabulated(self, lo: float, hi: float) -> _FeatureTabulated:
+        """The road for the simulator over [lo, hi]: the base tabulated if it can be, plus the
+        features exactly."""
+        base = self.base.tabulated(lo, hi) if hasattr(self.base, "tabulated") else self.base
+        return _FeatureTabulated(base, self.features)
+
+    @property
+    def feature_bandwidth(self) -> float:
+        """``max 2 / length`` over the features (cycle/m); 0 without features."""
+        return max((f.bandwidth for f in self.features), default=0.0)
+
+    @property
+    def bandwidth(self) -> float:
+        """Highest spatial frequency of the road (cycle/m): the base's or the features'."""
+        return max(float(getattr(self.base, "bandwidth", 0.0)), self.feature_bandwidth)
+
+    def __repr__(self) -> str:
+        feats = ", ".join(repr(f) for f in self.features)
+        return f"FeatureRoad(base={_describe(self.base)}, features=({feats}{',' if len(self.features) == 1 else ''}))"
+
+
+def with_features(base, features=()):
+    """``base`` with ``features`` added (a :class:`FeatureRoad`), or ``base`` itself (None:
+    a :class:`SmoothRoad`) when there are none.
+
+    >>> road = with_features(SmoothRoad(), [{"kind": "bump", "x": -10.0, "height": 0.02, "length": 1.0}])
+    >>> round(float(road.elevation(-9.5)), 6), road.bandwidth
+    (0.02, 2.0)
+    """
+    base = SmoothRoad() if base is None else base
+    features = _features_of(features if features is not None else ())
+    return FeatureRoad(base, features) if features else base
