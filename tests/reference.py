@@ -34,9 +34,10 @@ def static_midspan(L, EI, P, a):
     return P * a * (3 * L**2 - 4 * a**2) / (48 * EI)
 
 
-def sprung_mass_on_beam(L, EI, m, n_modes, M, k, c, v, t_eval, zeta=0.0, x_sensor=None):
+def sprung_mass_on_beam(L, EI, m, n_modes, M, k, c, v, t_eval, zeta=0.0, x_sensor=None, acceleration=False):
     """Sprung mass entering a simply supported beam at t = 0 in static equilibrium on a smooth
-    road, solved with solve_ivp (DOP853, tight tolerances). Returns (w at x_sensor, y_v, F)."""
+    road, solved with solve_ivp (DOP853, tight tolerances). Returns (w at x_sensor, y_v, F),
+    and the acceleration at x_sensor after them when ``acceleration``."""
     kk, w, amp = beam_modes(L, EI, m, n_modes)
     x_sensor = L / 2 if x_sensor is None else x_sensor
     phi_s = amp * np.sin(kk * x_sensor)
@@ -65,6 +66,9 @@ def sprung_mass_on_beam(L, EI, m, n_modes, M, k, c, v, t_eval, zeta=0.0, x_senso
     F = np.array([max(-k * (u[i] - shape(t)[0] @ q[:, i]) - c * (ud[i] - shape(t)[0] @ sol.y[n_modes:2 * n_modes, i]
                                                                - v * shape(t)[1] @ q[:, i]), 0.0)
                   for i, t in enumerate(sol.t)])
+    if acceleration:
+        acc = np.array([phi_s @ rhs(t, sol.y[:, i])[n_modes:2 * n_modes] for i, t in enumerate(sol.t)])
+        return phi_s @ q, u, F, acc
     return phi_s @ q, u, F
 
 

@@ -459,6 +459,13 @@ def _modal_exponentials(omega, zeta, duration):
     return expm_batched(X), w
 
 
+NO_RESONANCE_ZETA = 1.0 / np.sqrt(2.0)
+"""Damping ratio from which a mode has no resonance peak (its receptance falls monotonically
+with frequency): such modes are never split into quasi-static and free parts, because a
+hold image cannot make them ring, and the split would drop their lag ``-2 zeta p' / omega^3``,
+which is not small when zeta is large (Rayleigh damping's high modes)."""
+
+
 def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     """Exact one-step coefficients of every modal oscillator under a first-order-hold force.
 
@@ -473,7 +480,9 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     No period error and no numerical damping at any frequency or step.
 
     Modes with ``omega h > quasi_static_above`` (far above the step's sampling rate, where a
-    piecewise-linear force has images that alias onto the mode) are split instead into their
+    piecewise-linear force has images that alias onto the mode) and ``zeta < 1 / sqrt(2)``
+    (``NO_RESONANCE_ZETA``: a mode damped more has no resonance for an image to excite) are
+    split instead into their
     quasi-static part and a free vibration, ``xi = p / omega^2 + q``: q is propagated exactly
     with no force (b0 = b1 = d0 = d1 = 0), which keeps the ringing of their initial state and
     drops only the forced dynamic part, of relative size (nu / omega)^2 for a force of
@@ -490,7 +499,7 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
     zeta = np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape)
     E, w = _modal_exponentials(omega, zeta, np.full(omega.shape, float(h)))
     Ga, Gb = E[:, :2, 2], E[:, :2, 3]               # response to p_n / w and to (p_{n+1} - p_n) / w
-    qs = (omega * h > quasi_static_above) & (omega > 0)
+    qs = (omega * h > quasi_static_above) & (omega > 0) & (zeta < NO_RESONANCE_ZETA)
     forced = np.where(qs, 0.0, 1.0)
     e = np.where(qs, 1.0 / w**2, 0.0)
     b1, d1 = forced * Gb[:, 0] / w**2, forced * Gb[:, 1] / w

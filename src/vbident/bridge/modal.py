@@ -76,6 +76,39 @@ def omega_of(bridge: Bridge) -> np.ndarray:
     return 2.0 * np.pi * np.asarray(bridge.frequencies_hz, dtype=float)
 
 
+def rayleigh_damping(omega, ratio, modes=(1, 2)) -> tuple[np.ndarray, float, float]:
+    """Modal damping ratios of Rayleigh damping ``C = alpha M + beta K`` with the given ratio(s)
+    on two modes: ``zeta_n = alpha / (2 omega_n) + beta omega_n / 2``.
+
+    Parameters
+    ----------
+    omega : (m,) natural circular frequencies (rad/s).
+    ratio : the damping ratio on both modes, or two values, one per mode.
+    modes : the two (1-based, distinct) modes the ratio is set on.
+
+    Returns ``(zeta, alpha, beta)``: every mode's ratio, alpha (1/s) and beta (s). Modes far
+    from the two get ``zeta >= 1`` (overdamped) at high frequency; the integrators treat them
+    exactly. Raises ValueError naming the argument for modes out of range, equal modes, equal
+    frequencies or a negative ratio, alpha or beta.
+    """
+    w = np.asarray(omega, dtype=float)
+    i, j = (int(k) for k in modes)
+    if len(tuple(modes)) != 2 or i == j or min(i, j) < 1 or max(i, j) > w.size:
+        raise ValueError(f"rayleigh_modes: two distinct modes between 1 and {w.size} are needed, got {list(modes)}")
+    z = np.broadcast_to(np.asarray(ratio, dtype=float), (2,))
+    if not np.all(np.isfinite(z)) or np.any(z < 0):
+        raise ValueError(f"damping_ratio: must be >= 0 (one value, or one per Rayleigh mode), got {z.tolist()}")
+    wi, wj = w[i - 1], w[j - 1]
+    if np.isclose(wi, wj, rtol=1e-9):
+        raise ValueError(f"rayleigh_modes: modes {i} and {j} have the same frequency ({wi / (2 * np.pi):.6g} Hz): "
+                         "choose two modes apart")
+    alpha, beta = np.linalg.solve([[0.5 / wi, 0.5 * wi], [0.5 / wj, 0.5 * wj]], z)
+    if alpha < 0 or beta < 0:
+        raise ValueError(f"damping_ratio: {z.tolist()} on modes {i} and {j} needs a negative Rayleigh coefficient "
+                         f"(alpha = {alpha:.4g} 1/s, beta = {beta:.4g} s): give a ratio that grows with frequency")
+    return alpha / (2.0 * w) + beta * w / 2.0, float(alpha), float(beta)
+
+
 @dataclass(frozen=True, eq=False)
 class ModalBridge:
     """A bridge given by its modes on deck nodes (the ``.npz`` modal file of DESIGN.md).
