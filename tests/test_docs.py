@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import vbident.bridge.continuous
+import vbident.road
 import vbident.simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,7 +27,7 @@ def test_there_are_examples():
     assert any(n == "README.md" for n, _, _ in BLOCKS)
 
 
-@pytest.mark.parametrize("module", [vbident.simulate])
+@pytest.mark.parametrize("module", [vbident.simulate, vbident.bridge.continuous, vbident.road])
 def test_doctests(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert tried > 0 and failures == 0

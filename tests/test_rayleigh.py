@@ -117,7 +117,7 @@ def test_every_bridge_kind_takes_rayleigh_damping(tmp_path):
     ('damping = "rayleigh"\ndamping_ratio = [0.01, 0.02, 0.03]\n', "one value or two"),
     ('damping = "rayleigh"\ndamping_ratio = 0.02\nrayleigh_modes = [3, 3]\n', "two different modes"),
     ('damping = "rayleigh"\ndamping_ratio = 0.02\nrayleigh_modes = [1, 30]\n', "between 1 and 12"),
-    ('damping_ratio = 0.02\nrayleigh_modes = [1, 2]\n', "rayleigh_modes goes with damping"),
+    ('damping_ratio = 0.02\nrayleigh_modes = [1, 2]\n', "bridge.rayleigh_modes: goes with damping"),
     ('damping = "raleigh"\n', "'modal' or 'rayleigh'"),
 ])
 def test_bad_rayleigh_keys_are_refused_with_the_key(tmp_path, extra, match):

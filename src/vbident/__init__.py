@@ -5,9 +5,9 @@ Engineering Structures 31 (2009): a modal bridge coupled with linear multibody v
 the contact points, solved in time, and an optimiser over the vehicle parameters.
 """
 
-from vbident.bridge import BeamBridge, Bridge, ModalBridge, read_modal_npz, write_modal_npz
+from vbident.bridge import BeamBridge, Bridge, ContinuousBeamBridge, ModalBridge, read_modal_npz, write_modal_npz
 from vbident.errors import DataFileError, ScenarioError, VbidentError
-from vbident.road import HarmonicRoad, ProfileRoad, SmoothRoad, iso8608_road
+from vbident.road import FeatureRoad, HarmonicRoad, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road
 from vbident.sensors import Sensor, add_noise
 from vbident.simulate import Crossing, SimulationResult
 from vbident.vehicles import GRAVITY, MODELS, Vehicle
@@ -15,9 +15,9 @@ from vbident.vehicles import GRAVITY, MODELS, Vehicle
 __version__ = "0.1.0"
 
 __all__ = [
-    "BeamBridge", "Bridge", "ModalBridge", "read_modal_npz", "write_modal_npz",
+    "BeamBridge", "Bridge", "ContinuousBeamBridge", "ModalBridge", "read_modal_npz", "write_modal_npz",
     "DataFileError", "ScenarioError", "VbidentError",
-    "HarmonicRoad", "ProfileRoad", "SmoothRoad", "iso8608_road",
+    "FeatureRoad", "HarmonicRoad", "ProfileRoad", "RoadFeature", "SmoothRoad", "iso8608_road",
     "Sensor", "add_noise", "Crossing", "SimulationResult",
     "GRAVITY", "MODELS", "Vehicle", "__version__",
 ]

@@ -615,13 +615,15 @@ def scenario_runs(built, source: str) -> tuple[list[Run], list[str], list[str]]:
 
     from vbident.errors import ScenarioError
     from vbident.measured import measured_time_span, read_measured_csv
-    from vbident.vehicles import MODELS
+    from vbident.vehicles import resolve_model
 
     spec = built.spec.calibrate
     if spec is None:
         raise ScenarioError(f"{source}: calibrate: missing (a [calibrate] table with update and [[calibrate.runs]])")
     for i, v in enumerate(built.spec.vehicles):
-        missing = sorted(set(MODELS[v.model].parameters) - set(v.model_extra or {}))
+        given = dict(v.model_extra or {})
+        missing = sorted({k.split("[")[0] for k in resolve_model(v.model, given)[0].parameters}
+                         - {k.split("[")[0] for k in given})
         if missing:
             raise ScenarioError(f"{source}: vehicles[{i}]: a calibration vehicle must be known: give every parameter "
                                 f"of model {v.model!r}; missing: {', '.join(missing)}")

@@ -13,6 +13,8 @@ value out of range, a sensor or route off the deck, a file that cannot be read -
 
 from __future__ import annotations
 
+import dataclasses
+
 import difflib
 import math
 import tomllib
@@ -24,13 +26,14 @@ import numpy as np
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
-from vbident.bridge import BeamBridge, ModalBridge, read_modal_npz
+from vbident.bridge import BeamBridge, ContinuousBeamBridge, ModalBridge, read_modal_npz
 from vbident.errors import DataFileError, ScenarioError
-from vbident.road import ISO_N0, ProfileRoad, SmoothRoad, iso8608_road, roughness_of_class
+from vbident.road import (ISO_N0, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road, roughness_of_class,
+                          with_features)
 from vbident.sensors import Sensor
 from vbident.interaction import Motion
 from vbident.simulate import QUASI_STATIC_ABOVE, Crossing
-from vbident.vehicles import KINEMATIC_PARAMETERS, MODELS, Vehicle
+from vbident.vehicles import FAMILIES, KINEMATIC_PARAMETERS, MODEL_NAMES, Vehicle, resolve_model
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -62,24 +65,94 @@ class _Section(BaseModel):
 
 
 # ---------------------------------------------------------------------------- bridge
-class BeamSpec(_Section):
+class _Damped(_Section):
+    """The damping keys of every bridge kind: ``damping = "modal"`` (default: ``damping_ratio``
+    is one value for every mode or one per mode) or ``"rayleigh"`` (``C = alpha M + beta K``
+    with ``damping_ratio`` -- one value, or one per mode -- on the two ``rayleigh_modes``)."""
+
+    damping: Literal["modal", "rayleigh"] = "modal"
+    rayleigh_modes: Annotated[list[PosInt], Field(min_length=2, max_length=2)] | None = None
+
+    @model_validator(mode="after")
+    def _rayleigh_keys(self):
+        z = getattr(self, "damping_ratio", None)
+        if self.damping == "modal" and self.rayleigh_modes is not None:
+            raise ValueError("@rayleigh_modes: goes with damping = \"rayleigh\" (damping = \"modal\" takes "
+                             "damping_ratio per mode)")
+        if self.damping == "rayleigh":
+            if z is None:
+                raise ValueError("@damping_ratio: missing (damping = \"rayleigh\" needs the ratio on the two "
+                                 "rayleigh_modes)")
+            if isinstance(z, list) and len(z) != 2:
+                raise ValueError(f"@damping_ratio: with damping = \"rayleigh\" give one value or two (one per "
+                                 f"rayleigh_modes), got {len(z)}")
+            modes = self.rayleigh_modes or [1, 2]
+            if modes[0] == modes[1]:
+                raise ValueError(f"@rayleigh_modes: two different modes are needed, got {modes}")
+        return self
+
+    def rayleigh(self, bridge):
+        """The bridge with this table's damping applied when it is Rayleigh (else unchanged)."""
+        if self.damping != "rayleigh":
+            return bridge
+        from vbident.bridge.modal import omega_of, rayleigh_damping
+        z = self.damping_ratio
+        zeta, _, _ = rayleigh_damping(omega_of(bridge), tuple(z) if isinstance(z, list) else z,
+                                      tuple(self.rayleigh_modes or (1, 2)))
+        if hasattr(bridge, "with_damping"):
+            return bridge.with_damping(zeta)
+        return dataclasses.replace(bridge, damping_ratio=tuple(float(x) for x in zeta))
+
+
+SpringValue = Annotated[float, Field(ge=0, allow_inf_nan=True)]   # inf: rigid (or clamped)
+
+
+class BeamSpec(_Damped):
+    """``kind = "beam"``: a uniform Euler-Bernoulli beam; ``length`` for one simply supported
+    span (closed-form modes), or ``spans`` for a beam continuous over several (exact modes),
+    optionally on vertical and rotational support springs."""
+
     kind: Literal["beam"]
-    length: PosFloat
+    length: PosFloat | None = None
+    spans: Annotated[list[PosFloat], Field(min_length=1)] | None = None
     youngs_modulus: PosFloat
     second_moment: PosFloat
     mass_per_length: PosFloat
     bottom_fibre: PosFloat | None = None
     damping_ratio: NonNegFloat | list[NonNegFloat] = 0.0
     modes: PosInt = 10
+    support_stiffness: SpringValue | list[SpringValue] | None = None
+    support_rotational_stiffness: SpringValue | list[SpringValue] | None = None
 
     @model_validator(mode="after")
     def _damping_per_mode(self):
-        if isinstance(self.damping_ratio, list) and len(self.damping_ratio) != self.modes:
-            raise ValueError(f"damping_ratio has {len(self.damping_ratio)} values but modes = {self.modes}")
+        if self.length is None and self.spans is None:
+            raise ValueError("@length: missing (a beam needs 'length', m: one simply supported span, or 'spans', "
+                             "m, a list: a beam continuous over them, pinned at every support)")
+        if self.length is not None and self.spans is not None:
+            raise ValueError("@spans: give either 'length' (one simply supported span) or 'spans' (a continuous "
+                             "beam), not both")
+        n_supports = len(self.spans or [0.0]) + 1
+        for key in ("support_stiffness", "support_rotational_stiffness"):
+            v = getattr(self, key)
+            if isinstance(v, list) and len(v) != n_supports:
+                raise ValueError(f"@{key}: {len(v)} values, but there are {n_supports} supports "
+                                 "(one value for all, or one per support from x = 0)")
+            for x in (v if isinstance(v, list) else [v]):
+                if x is not None and math.isnan(x):
+                    raise ValueError(f"@{key}: must be a number >= 0 (inf: rigid), got nan")
+        if self.damping == "modal" and isinstance(self.damping_ratio, list) and len(self.damping_ratio) != self.modes:
+            raise ValueError(f"@damping_ratio: {len(self.damping_ratio)} values but modes = {self.modes}")
         return self
 
+    @property
+    def continuous(self) -> bool:
+        """True when the modes come from :class:`ContinuousBeamBridge` (several spans, or springs)."""
+        return (self.spans is not None or self.support_stiffness is not None
+                or self.support_rotational_stiffness is not None)
 
-class ModalSpec(_Section):
+
+class ModalSpec(_Damped):
     kind: Literal["modal"]
     file: str
     modes: PosInt | None = None
@@ -90,7 +163,7 @@ class ModalSpec(_Section):
 Mesh = Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=2, max_length=2)]
 
 
-class SlabSpec(_Section):
+class SlabSpec(_Damped):
     """The paper's slab bridge, built with OpenSees; keys left out take the defaults of
     vbident.bridge.fe.SlabModel (the paper's slab)."""
 
@@ -106,7 +179,7 @@ class SlabSpec(_Section):
     mesh: Mesh | None = None
 
 
-class GirderSpec(_Section):
+class GirderSpec(_Damped):
     """A girder-deck bridge built with OpenSees; keys left out take the defaults of
     vbident.bridge.fe.GirderModel (the Cypress Bayou span, strain-updated materials)."""
 
@@ -174,44 +247,73 @@ class VehicleSpec(BaseModel):
         model = data.get("model")
         if model is None:
             return data                      # pydantic reports the missing key
-        if model not in MODELS:
-            raise ValueError(f"model: {model!r} is not a vehicle model{_did_you_mean(str(model), MODELS)} "
-                             f"(allowed: {', '.join(MODELS)})")
-        spec = MODELS[model]
+        if not isinstance(model, str) or model not in MODEL_NAMES:
+            raise ValueError(f"model: {model!r} is not a vehicle model{_did_you_mean(str(model), MODEL_NAMES)} "
+                             f"(allowed: {', '.join(MODEL_NAMES)})")
         common = {"model", "label", "speed_profile"} | set(KINEMATIC_PARAMETERS)
-        allowed = set(spec.parameters) | common
+        given = {k: v for k, v in data.items() if k not in common}
+        family = FAMILIES.get(model)
         errors = []
-        for key, value in data.items():
+        if family is not None:
+            for key, value in given.items():       # per-axle lists: numbers only, then the layout
+                if isinstance(value, list) and key in family.arrays:
+                    bad = [x for x in value if isinstance(x, bool) or not isinstance(x, (int, float))]
+                    if bad:
+                        errors.append(f"{key}: must be a list of numbers (one per axle, front first), got {value!r}")
+            if errors:
+                raise ValueError("; ".join(errors))
+        try:
+            spec, flat = resolve_model(model, given)
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+        shown = list(family.scalars) + list(family.arrays) if family is not None else list(spec.parameters)
+        allowed = set(spec.parameters)
+        for key, value in flat.items():
             if key not in allowed:
-                errors.append(f"unknown key {key!r}{_did_you_mean(str(key), allowed)} "
-                              f"(a {model!r} vehicle takes: {', '.join(list(spec.parameters) + sorted(common))})")
-            elif key in spec.parameters:
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    errors.append(f"{key}: must be a number, got {value!r}")
-                elif not math.isfinite(value):
-                    errors.append(f"{key}: must be finite, got {value!r}")
-                elif key in spec.positive and value <= 0:
-                    errors.append(f"{key}: must be > 0, got {value!r}")
-                elif value < 0 and key not in spec.signed:
-                    errors.append(f"{key}: must be >= 0, got {value!r}")
-        for key, default in spec.parameters.items():
-            if default is None and key not in data:
-                errors.append(f"{key}: missing (a {model!r} vehicle needs {key!r})")
+                errors.append(f"unknown key {key!r}{_did_you_mean(str(key), set(shown) | common)} "
+                              f"(a {model!r} vehicle takes: {', '.join(shown + sorted(common))})")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                errors.append(f"{key}: must be a number, got {value!r}")
+        if not errors:
+            values = {k: float(v) for k, v in flat.items()}
+            errors.extend(p for p in spec.problems(values) if p.split(":", 1)[0] in values)
+            missing = dict.fromkeys(k.split("[")[0] for k, d in spec.parameters.items() if d is None and k not in flat)
+            axles = len(spec.wheels)
+            errors.extend(f"{key}: missing (a {model!r} vehicle needs {key!r}"
+                          + (f", one value per axle: {axles})" if family is not None and key in family.arrays else ")")
+                          for key in missing)
+            if not errors:
+                full = {k: (values[k] if k in values else float(d)) for k, d in spec.parameters.items()}
+                errors.extend(spec.problems(full))
         if errors:
             raise ValueError("; ".join(errors))
         return data
 
     @property
     def parameters(self) -> dict[str, float]:
-        return {k: float(v) for k, v in (self.model_extra or {}).items()}
+        """The vehicle's parameters, per-axle lists flattened to ``name[i]`` keys (1-based)."""
+        return {k: float(v) for k, v in resolve_model(self.model, dict(self.model_extra or {}))[1].items()}
 
 
 # ---------------------------------------------------------------------------- road
-class SmoothSpec(_Section):
+class FeatureSpec(_Section):
+    """``[[road.features]]``: a deterministic ramp, step (joint) or bump added to the road."""
+
+    kind: Literal["ramp", "step", "bump"]
+    x: FiniteFloat
+    height: FiniteFloat
+    length: PosFloat
+
+
+class _RoadSection(_Section):
+    features: list[FeatureSpec] = []
+
+
+class SmoothSpec(_RoadSection):
     kind: Literal["smooth"]
 
 
-class IsoSpec(_Section):
+class IsoSpec(_RoadSection):
     kind: Literal["iso8608"]
     road_class: str | None = Field(default=None, alias="class")
     roughness: PosFloat | None = None
@@ -240,7 +342,7 @@ class IsoSpec(_Section):
         return self
 
 
-class ProfileSpec(_Section):
+class ProfileSpec(_RoadSection):
     kind: Literal["profile"]
     file: str
 
@@ -441,6 +543,9 @@ def _format_error(err: dict) -> str:
     if typ == "missing":
         return f"{loc}: missing"
     msg = err["msg"]
+    if msg.startswith("Value error, @"):           # "@key: ..." from a table's validator: loc.key
+        key, _, rest = msg[len("Value error, @"):].partition(": ")
+        return f"{loc}.{key}: {rest}"
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
         return f"{loc}: {msg}"
@@ -534,13 +639,14 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
     elif steps > MAX_OUTPUT_STEPS:
         problems.append(f"{src}: simulation: {duration:.4g} s at dt = {sim.dt!r} s is {steps:.3g} samples "
                         f"(allowed: at most {MAX_OUTPUT_STEPS:,}); check duration, dt and the vehicles' x0")
-    if not problems and isinstance(built.road, ProfileRoad):
+    profile = getattr(built.road, "base", built.road)          # a FeatureRoad's base road
+    if not problems and isinstance(profile, ProfileRoad):
         lo = min(rear)
         hi = max(f - v.x0 + float(m.at(np.array([duration]))[0][0])
                  for f, v, m in zip(front, built.vehicles, motions))
-        if lo < built.road.x[0] - 1e-9 or hi > built.road.x[-1] + 1e-9:
+        if lo < profile.x[0] - 1e-9 or hi > profile.x[-1] + 1e-9:
             problems.append(f"{src}: road.file: the wheels travel over x = {lo:.3f} .. {hi:.3f} m but "
-                            f"{spec.road.file!r} covers only x = {built.road.x[0]:.3f} .. {built.road.x[-1]:.3f} m")
+                            f"{spec.road.file!r} covers only x = {profile.x[0]:.3f} .. {profile.x[-1]:.3f} m")
     return problems
 
 
@@ -550,13 +656,23 @@ def fe_model_of(spec):
     if not isinstance(spec, (SlabSpec, GirderSpec)):
         return None
     from vbident.bridge import fe
-    fields = spec.model_dump(exclude={"kind"}, exclude_none=True)
+    fields = spec.model_dump(exclude={"kind", "damping", "rayleigh_modes"}, exclude_none=True)
+    if spec.damping == "rayleigh":
+        fields.pop("damping_ratio", None)          # applied to the modes after the build
     if "mesh" in fields:
         fields["mesh"] = tuple(fields["mesh"])
     return fe.SlabModel(**fields) if isinstance(spec, SlabSpec) else fe.GirderModel(**fields)
 
 
 def _build_bridge(spec, base_dir: Path, source: str):
+    bridge = _build_undamped_or_modal(spec, base_dir, source)
+    try:
+        return spec.rayleigh(bridge)
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: bridge.{exc}") from None
+
+
+def _build_undamped_or_modal(spec, base_dir: Path, source: str):
     if isinstance(spec, (SlabSpec, GirderSpec)):
         from vbident.bridge import fe
         try:
@@ -568,8 +684,20 @@ def _build_bridge(spec, base_dir: Path, source: str):
             raise ScenarioError(f"{source}: bridge: the finite-element build failed: {exc}") from None
     if isinstance(spec, BeamSpec):
         damping = tuple(spec.damping_ratio) if isinstance(spec.damping_ratio, list) else spec.damping_ratio
-        return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
-                          modes=spec.modes, damping_ratio=damping, bottom_fibre=spec.bottom_fibre)
+        if spec.damping == "rayleigh":
+            damping = 0.0
+        if not spec.continuous:
+            return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
+                              modes=spec.modes, damping_ratio=damping, bottom_fibre=spec.bottom_fibre)
+        springs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in
+                   (("support_stiffness", spec.support_stiffness),
+                    ("support_rotational_stiffness", spec.support_rotational_stiffness))}
+        try:
+            return ContinuousBeamBridge(tuple(spec.spans or [spec.length]), spec.youngs_modulus, spec.second_moment,
+                                        spec.mass_per_length, modes=spec.modes, damping_ratio=damping,
+                                        bottom_fibre=spec.bottom_fibre, **springs)
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: bridge: {exc}") from None
     path = (base_dir / spec.file)
     try:
         bridge = read_modal_npz(path, bottom_fibre=spec.bottom_fibre)
@@ -580,7 +708,7 @@ def _build_bridge(spec, base_dir: Path, source: str):
             raise ScenarioError(f"{source}: bridge.modes: {spec.modes} requested but {spec.file!r} "
                                 f"has {bridge.n_modes} modes (allowed: 1..{bridge.n_modes})")
         bridge = bridge.truncated(spec.modes)
-    if spec.damping_ratio is not None:
+    if spec.damping_ratio is not None and spec.damping == "modal":
         z = spec.damping_ratio
         if isinstance(z, list) and len(z) != bridge.n_modes:
             raise ScenarioError(f"{source}: bridge.damping_ratio: {len(z)} values for {bridge.n_modes} modes")
@@ -589,6 +717,11 @@ def _build_bridge(spec, base_dir: Path, source: str):
 
 
 def _build_road(spec, base_dir: Path, source: str):
+    features = [RoadFeature(f.kind, f.x, f.height, f.length) for f in spec.features]
+    return with_features(_build_base_road(spec, base_dir, source), features)
+
+
+def _build_base_road(spec, base_dir: Path, source: str):
     if isinstance(spec, SmoothSpec):
         return SmoothRoad()
     if isinstance(spec, IsoSpec):

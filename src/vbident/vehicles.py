@@ -29,6 +29,7 @@ every matrix gets a leading batch axis, so a whole GA population is assembled at
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -55,6 +56,7 @@ class VehicleMatrices:
     dx: np.ndarray         # (B, nw)
     dy: np.ndarray         # (B, nw)
     pitch_load: np.ndarray | None = None   # (B, nd): load per unit longitudinal acceleration
+    weight: np.ndarray | None = None       # (B,): total weight (N); None: -sum(gravity)
 
     @property
     def n_dof(self) -> int:
@@ -83,11 +85,29 @@ class VehicleModel:
     assemble: Callable[[dict[str, np.ndarray]], VehicleMatrices]
     description: str = ""
     signed: frozenset[str] = frozenset()    # parameters that may be negative (any finite value)
+    check: Callable[[dict[str, float]], list[str]] | None = None   # geometry rules beyond the signs
+    with_axle_spacings: Callable[[dict[str, float], list[float]], dict[str, float]] | None = None
+    family: str | None = None               # the axle-count family this model is a member of
+    masses: tuple[str, ...] = ()            # the translational mass parameters (sum x g = weight)
 
     def gross_weight(self, params: dict[str, float]) -> float:
-        """Total weight (N) = -sum of the gravity loads."""
+        """Total weight (N): the sum of every translational mass times g."""
         one = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in params.items()}
-        return float(-self.assemble(one).gravity[0].sum())
+        m = self.assemble(one)
+        return float(m.weight[0] if m.weight is not None else -m.gravity[0].sum())
+
+    def problems(self, params: dict[str, float]) -> list[str]:
+        """What is wrong with a full set of parameter values (empty: nothing): non-finite values,
+        signs, and the model's own geometry rules."""
+        out = []
+        for name, v in params.items():
+            if not np.isfinite(v):
+                out.append(f"{name}: must be finite, got {v!r}")
+            elif name not in self.signed and (v < 0 or (name in self.positive and v == 0)):
+                out.append(f"{name}: must be {'> 0' if name in self.positive else '>= 0'}, got {v!r}")
+        if not out and self.check is not None and set(self.parameters) <= set(params):
+            out.extend(self.check(params))
+        return out
 
 
 class _Assembly:
@@ -104,12 +124,14 @@ class _Assembly:
         self.K = np.zeros((B, nd, nd))
         self.g = np.zeros((B, nd))
         self.pitch_load = np.zeros((B, nd))
+        self.weight = np.zeros(B)
         self.wheels: list[tuple] = []
 
     def mass(self, dof: int, m: np.ndarray, translational: bool = True) -> None:
         self.M[:, dof, dof] += m
         if translational:
             self.g[:, dof] -= GRAVITY * m
+            self.weight += GRAVITY * m
 
     def link(self, b, k: np.ndarray, c: np.ndarray) -> None:
         b = np.broadcast_to(np.asarray(b, dtype=float), (self.B, self.nd))
@@ -146,7 +168,7 @@ class _Assembly:
         for j, (dof, kj, cj, dxj, dyj) in enumerate(self.wheels):
             A[:, j, dof] = 1.0
             k[:, j], c[:, j], dx[:, j], dy[:, j] = kj, cj, dxj, dyj
-        return VehicleMatrices(self.M, self.C, self.K, self.g, A, k, c, dx, dy, self.pitch_load)
+        return VehicleMatrices(self.M, self.C, self.K, self.g, A, k, c, dx, dy, self.pitch_load, self.weight)
 
 
 def _sdof(p: dict[str, np.ndarray]) -> VehicleMatrices:
@@ -261,6 +283,347 @@ def _three_axle_3d(p: dict[str, np.ndarray]) -> VehicleMatrices:
                              for f in dataclasses.fields(VehicleMatrices)])
 
 
+PER_AXLE = ("axle_masses", "k_susp", "c_susp", "k_tyre", "c_tyre")
+"""Per-axle arrays of the multi-axle planar models, one value per axle, front axle first."""
+
+
+def indexed(name: str, i: int) -> str:
+    """The scalar parameter name of axle ``i`` (1-based) of a per-axle array: ``k_susp[3]``."""
+    return f"{name}[{i}]"
+
+
+def _axle_values(p: dict[str, np.ndarray], name: str, n: int, first: int = 1) -> list[np.ndarray]:
+    return [p[indexed(name, i)] for i in range(first, first + n)]
+
+
+def _rigid_truck(p: dict[str, np.ndarray], n: int) -> VehicleMatrices:
+    """One rigid body (bounce z at the centre of mass, pitch theta nose-down positive) on ``n``
+    axles, each a vertical DOF below the body point above it, on a suspension spring and damper,
+    standing on a tyre spring and damper. ``axle_offsets[i]`` is axle i's distance behind the
+    centre of mass (m, negative: ahead of it), so its body point moves by ``z + o_i theta``.
+    DOFs: bounce, pitch, axle 1 ... axle n (up). Values per axle (both wheels of the axle)."""
+    B = p["body_mass"].shape[0]
+    a = _Assembly(B, 2 + n)
+    a.mass(0, p["body_mass"])
+    a.mass(1, p["pitch_inertia"], translational=False)
+    off = _axle_values(p, "axle_offsets", n)
+    for i in range(n):
+        j = indexed
+        a.mass(2 + i, p[j("axle_masses", i + 1)])
+        a.link(a.body_point(-off[i]) - a.unit(2 + i), p[j("k_susp", i + 1)], p[j("c_susp", i + 1)])
+        a.wheel(2 + i, p[j("k_tyre", i + 1)], p[j("c_tyre", i + 1)], off[0] - off[i], 0.0)
+    a.pitch_load[:, 1] = -p["body_mass"] * p["cg_height"]
+    return a.done()
+
+
+def _tractor_semitrailer(p: dict[str, np.ndarray], n1: int, n2: int) -> VehicleMatrices:
+    """Tractor and semitrailer, two rigid bodies joined by a pin (the fifth wheel), on ``n1`` +
+    ``n2`` axles. Each body bounces and pitches (nose-down positive); the pin is ``tractor_to_pin``
+    behind the tractor's centre of mass and ``trailer_to_pin`` ahead of the trailer's, and the
+    two bodies' points there move together:
+
+        z_tractor + p1 theta_tractor = z_trailer - p2 theta_trailer        (the pin)
+
+    which eliminates the trailer's bounce (the independent coordinates are the tractor's bounce
+    and pitch and the trailer's pitch; the pin force is the constraint's reaction and needs no
+    spring). Axles hang from the body above them as in ``rigid_truck``, with offsets from each
+    body's centre of mass (``axle_offsets_tractor``, ``axle_offsets_trailer``, positive
+    rearwards). DOFs: tractor bounce, tractor pitch, trailer pitch, axle 1 ... axle n1 + n2.
+    Longitudinal acceleration adds ``-m h a_x`` to each body's pitch (both centres of mass and
+    the pin at ``cg_height``: each body braked by its own axles)."""
+    B = p["tractor_mass"].shape[0]
+    n = n1 + n2
+    a = _Assembly(B, 4 + n)                       # full coordinates: z1, th1, z2, th2, axles
+    a.mass(0, p["tractor_mass"])
+    a.mass(1, p["tractor_pitch_inertia"], translational=False)
+    a.mass(2, p["trailer_mass"])
+    a.mass(3, p["trailer_pitch_inertia"], translational=False)
+    o1 = _axle_values(p, "axle_offsets_tractor", n1)
+    o2 = _axle_values(p, "axle_offsets_trailer", n2)
+    p1, p2 = p["tractor_to_pin"], p["trailer_to_pin"]
+    behind_front = [o - o1[0] for o in o1] + [p1 + p2 + o - o1[0] for o in o2]   # d_i behind axle 1
+    for i in range(n):
+        body = np.zeros((B, 4 + n))
+        if i < n1:
+            body[:, 0], body[:, 1] = 1.0, o1[i]
+        else:
+            body[:, 2], body[:, 3] = 1.0, o2[i - n1]
+        a.mass(4 + i, p[indexed("axle_masses", i + 1)])
+        a.link(body - a.unit(4 + i), p[indexed("k_susp", i + 1)], p[indexed("c_susp", i + 1)])
+        a.wheel(4 + i, p[indexed("k_tyre", i + 1)], p[indexed("c_tyre", i + 1)], -behind_front[i], 0.0)
+    h = p["cg_height"]
+    a.pitch_load[:, 1] = -p["tractor_mass"] * h
+    a.pitch_load[:, 3] = -p["trailer_mass"] * h
+    T = np.zeros((B, 4 + n, 3 + n))
+    T[:, 0, 0] = T[:, 1, 1] = T[:, 3, 2] = 1.0
+    T[:, 2, 0], T[:, 2, 1], T[:, 2, 2] = 1.0, p1, p2           # z2 = z1 + p1 th1 + p2 th2
+    T[:, 4:, 3:] = np.eye(n)
+    m = a.done()
+    Tt = np.swapaxes(T, 1, 2)
+    return VehicleMatrices(Tt @ m.M @ T, Tt @ m.C @ T, Tt @ m.K @ T, np.einsum("bd,bdu->bu", m.gravity, T),
+                           m.contact @ T, m.k_tyre, m.c_tyre, m.dx, m.dy,
+                           np.einsum("bd,bdu->bu", m.pitch_load, T), m.weight)
+
+
+def _increasing(name: str, values: list[float]) -> list[str]:
+    if any(b <= a for a, b in zip(values, values[1:])):
+        return [f"{name}: must increase from the front axle to the rear (positive rearwards), got {values}"]
+    return []
+
+
+def _rigid_truck_check(n: int):
+    def check(p: dict[str, float]) -> list[str]:
+        return _increasing("axle_offsets", [p[indexed("axle_offsets", i)] for i in range(1, n + 1)])
+    return check
+
+
+def _tractor_check(n1: int, n2: int):
+    def check(p: dict[str, float]) -> list[str]:
+        o1 = [p[indexed("axle_offsets_tractor", i)] for i in range(1, n1 + 1)]
+        o2 = [p[indexed("axle_offsets_trailer", i)] for i in range(1, n2 + 1)]
+        out = _increasing("axle_offsets_tractor", o1) + _increasing("axle_offsets_trailer", o2)
+        first_trailer = p["tractor_to_pin"] + p["trailer_to_pin"] + o2[0]
+        if not out and first_trailer <= o1[-1]:
+            out.append(f"axle_offsets_trailer: the trailer's first axle ({first_trailer:.3f} m behind the tractor's "
+                       f"centre of mass: tractor_to_pin + trailer_to_pin + axle_offsets_trailer[1]) must be behind "
+                       f"the tractor's last ({o1[-1]:.3f} m)")
+        return out
+    return check
+
+
+def _rigid_spacings(n: int):
+    """Axle positions from detected spacings, the centre of mass at the same fraction of the
+    front-to-rear axle distance as in the template."""
+    def apply(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
+        off = [params[indexed("axle_offsets", i)] for i in range(1, n + 1)]
+        d = np.concatenate([[0.0], np.cumsum(spacings)])
+        frac = -off[0] / (off[-1] - off[0])
+        out = dict(params)
+        for i in range(n):
+            out[indexed("axle_offsets", i + 1)] = float(d[i] - frac * d[-1])
+        return out
+    return apply
+
+
+def _tractor_spacings(n1: int, n2: int):
+    """Axle positions from detected spacings: each body's axles where detected; the tractor's
+    centre of mass and the pin scaled with the tractor's axle group (front to last tractor axle),
+    the trailer's centre of mass at the same fraction from the pin to its axle group's centre."""
+    def apply(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
+        o1 = [params[indexed("axle_offsets_tractor", i)] for i in range(1, n1 + 1)]
+        o2 = [params[indexed("axle_offsets_trailer", i)] for i in range(1, n2 + 1)]
+        p1, p2 = params["tractor_to_pin"], params["trailer_to_pin"]
+        old = np.array([o - o1[0] for o in o1] + [p1 + p2 + o - o1[0] for o in o2])
+        new = np.concatenate([[0.0], np.cumsum(spacings)])
+        c1, pin = -o1[0], p1 - o1[0]                                    # behind the front axle
+        scale = new[n1 - 1] / old[n1 - 1] if n1 > 1 else 1.0
+        c1n, pinn = c1 * scale, pin * scale
+        mid_old, mid_new = old[n1:].mean(), new[n1:].mean()
+        c2 = pin + p2
+        c2n = pinn + (c2 - pin) / (mid_old - pin) * (mid_new - pinn)
+        out = dict(params, tractor_to_pin=float(pinn - c1n), trailer_to_pin=float(c2n - pinn))
+        for i in range(n1):
+            out[indexed("axle_offsets_tractor", i + 1)] = float(new[i] - c1n)
+        for i in range(n2):
+            out[indexed("axle_offsets_trailer", i + 1)] = float(new[n1 + i] - c2n)
+        return out
+    return apply
+
+
+def _two_axle_spacings(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
+    """Wheelbase ``a_front + a_rear`` scaled to the detected spacing, the centre of mass at the
+    same fraction of it."""
+    scale = spacings[0] / (params["a_front"] + params["a_rear"])
+    return dict(params, a_front=params["a_front"] * scale, a_rear=params["a_rear"] * scale)
+
+
+def _three_axle_spacings(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
+    """The tandem spacing from the second spacing, the front axle to the tandem centre
+    ``s1 + s2 / 2``, the centre of mass at the same fraction of it."""
+    scale = (spacings[0] + spacings[1] / 2) / (params["a_front"] + params["a_rear"])
+    return dict(params, tandem_spacing=spacings[1], a_front=params["a_front"] * scale,
+                a_rear=params["a_rear"] * scale)
+
+
+@dataclass(frozen=True)
+class VehicleFamily:
+    """Models of any number of axles (``rigid_truck``, ``tractor_semitrailer``): the axle
+    layout comes from the lengths of the geometry arrays, and each layout is one
+    :class:`VehicleModel` whose per-axle values are scalar parameters ``name[i]`` (1-based,
+    front axle first). ``defaults`` is a realistic vehicle, used when no geometry array is given
+    (any value given overrides its default, per-axle lists must then have its axle count); with
+    a geometry of one's own every value without a zero default is needed."""
+
+    name: str
+    description: str
+    geometry: tuple[str, ...]                   # arrays whose lengths set the layout
+    scalars: dict[str, float | None]
+    arrays: tuple[str, ...]                     # every per-axle array (geometry first)
+    damping_arrays: tuple[str, ...]             # default 0 when a layout of one's own is given
+    positive: frozenset[str]
+    build: Callable[..., VehicleModel]
+    defaults: dict[str, object]
+
+    def layout(self, geometry_lengths: tuple[int, ...]) -> VehicleModel:
+        return _family_model(self.name, geometry_lengths)
+
+    def expand(self, params: dict) -> tuple[VehicleModel, dict[str, float]]:
+        """The layout model and the flat parameters (``name[i]`` keys) of user parameters that
+        give per-axle values as sequences (or already as ``name[i]`` keys). Raises ValueError
+        naming the key for a wrong length, a missing geometry or a value that is not a number."""
+        flat: dict[str, object] = {}
+        lengths: dict[str, int] = {}
+        for key, value in params.items():
+            if isinstance(value, (list, tuple, np.ndarray)):
+                if key not in self.arrays:
+                    raise ValueError(f"{key}: a list is allowed only for the per-axle arrays of {self.name!r} "
+                                     f"({', '.join(self.arrays)})")
+                lengths[key] = len(value)
+                flat.update((indexed(key, i + 1), v) for i, v in enumerate(value))
+            else:
+                base = key.split("[", 1)[0]
+                if base in self.arrays and key != base:
+                    lengths[base] = max(lengths.get(base, 0), _axle_index(key) or 0)
+                elif key in self.arrays:
+                    raise ValueError(f"{key}: give one value per axle as a list, front axle first")
+                flat[key] = value
+        given = [g for g in self.geometry if g in lengths]
+        if not given:                     # the default vehicle's layout, values overridden
+            own = dict(lengths)
+            flat = {**_flatten(self.defaults), **flat}
+            lengths = {k: len(v) for k, v in self.defaults.items() if isinstance(v, (list, tuple))}
+            n = sum(lengths[g] for g in self.geometry)
+            for key, m in own.items():
+                if m != n:
+                    raise ValueError(f"{key}: {m} values, but the default {self.name} has {n} axles (give "
+                                     f"{' and '.join(self.geometry)} for a layout of your own)")
+        elif len(given) < len(self.geometry):
+            missing = [g for g in self.geometry if g not in lengths]
+            raise ValueError(f"{missing[0]}: missing ({self.name!r} needs {' and '.join(self.geometry)})")
+        shape = tuple(lengths[g] for g in self.geometry)
+        model = self.layout(shape)
+        n = sum(shape)
+        for key, m in lengths.items():
+            if key not in self.geometry and m != n:
+                raise ValueError(f"{key}: {m} values, but the {self.name} has {n} axles "
+                                 f"({' + '.join(str(x) for x in shape)} from {', '.join(self.geometry)})")
+        return model, flat
+
+
+def _axle_index(key: str) -> int | None:
+    try:
+        return int(key.split("[", 1)[1].rstrip("]"))
+    except (IndexError, ValueError):
+        return None
+
+
+def _flatten(values: dict[str, object]) -> dict[str, float]:
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, (list, tuple)):
+            out.update((indexed(k, i + 1), float(x)) for i, x in enumerate(v))
+        else:
+            out[k] = float(v)
+    return out
+
+
+def _layout_parameters(family: "VehicleFamily", shape: tuple[int, ...]) -> dict[str, float | None]:
+    default_shape = tuple(len(family.defaults[g]) for g in family.geometry)
+    use = _flatten(family.defaults) if shape == default_shape else {}
+    out: dict[str, float | None] = {k: use.get(k, v) for k, v in family.scalars.items()}
+    for g, n in zip(family.geometry, shape):
+        out.update((indexed(g, i), use.get(indexed(g, i))) for i in range(1, n + 1))
+    for name in family.arrays:
+        if name in family.geometry:
+            continue
+        zero = 0.0 if name in family.damping_arrays else None
+        out.update((indexed(name, i), use.get(indexed(name, i), zero)) for i in range(1, sum(shape) + 1))
+    return out
+
+
+def _build_rigid(family: "VehicleFamily", shape: tuple[int, ...]) -> VehicleModel:
+    (n,) = shape
+    if n < 2:
+        raise ValueError(f"axle_offsets: a rigid_truck needs at least 2 axles, got {n}")
+    params = _layout_parameters(family, shape)
+    return VehicleModel(
+        name=family.name, parameters=params,
+        positive=frozenset(k for k in params if k.split("[")[0] in family.positive),
+        dofs=("bounce", "pitch") + tuple(f"axle_{i}" for i in range(1, n + 1)),
+        wheels=tuple(f"axle_{i}" for i in range(1, n + 1)),
+        assemble=lambda p: _rigid_truck(p, n),
+        description=f"{family.description} ({n} axles, {n + 2} DOF)",
+        signed=frozenset(indexed("axle_offsets", i) for i in range(1, n + 1)),
+        check=_rigid_truck_check(n), with_axle_spacings=_rigid_spacings(n), family=family.name,
+        masses=("body_mass",) + tuple(indexed("axle_masses", i) for i in range(1, n + 1)))
+
+
+def _build_tractor(family: "VehicleFamily", shape: tuple[int, ...]) -> VehicleModel:
+    n1, n2 = shape
+    if n1 < 2 or n2 < 1:
+        raise ValueError(f"axle_offsets_tractor, axle_offsets_trailer: a tractor_semitrailer needs at least 2 "
+                         f"tractor axles and 1 trailer axle, got {n1} and {n2}")
+    params = _layout_parameters(family, shape)
+    n = n1 + n2
+    return VehicleModel(
+        name=family.name, parameters=params,
+        positive=frozenset(k for k in params if k.split("[")[0] in family.positive),
+        dofs=("tractor_bounce", "tractor_pitch", "trailer_pitch") + tuple(f"axle_{i}" for i in range(1, n + 1)),
+        wheels=tuple(f"axle_{i}" for i in range(1, n + 1)),
+        assemble=lambda p: _tractor_semitrailer(p, n1, n2),
+        description=f"{family.description} ({n1} + {n2} axles, {n + 3} DOF)",
+        signed=frozenset([indexed("axle_offsets_tractor", i) for i in range(1, n1 + 1)]
+                         + [indexed("axle_offsets_trailer", i) for i in range(1, n2 + 1)]),
+        check=_tractor_check(n1, n2), with_axle_spacings=_tractor_spacings(n1, n2), family=family.name,
+        masses=("tractor_mass", "trailer_mass") + tuple(indexed("axle_masses", i) for i in range(1, n + 1)))
+
+
+# A 32 t four-axle rigid tipper: twin steer axles 1.9 m apart, a drive tandem 1.35 m apart, 5.9 m
+# from the first steer axle to the first drive axle; values per axle (two or four tyres).
+_RIGID_DEFAULTS = dict(
+    body_mass=28500.0, pitch_inertia=178000.0, cg_height=1.8,
+    axle_offsets=[-3.871, -1.971, 2.029, 3.379], axle_masses=[650.0, 650.0, 1100.0, 1100.0],
+    k_susp=[6.0e5, 6.0e5, 1.2e6, 1.2e6], c_susp=[1.5e4, 1.5e4, 2.5e4, 2.5e4],
+    k_tyre=[1.75e6, 1.75e6, 3.5e6, 3.5e6], c_tyre=[2.0e3, 2.0e3, 4.0e3, 4.0e3])
+
+# A 36 t five-axle tractor-semitrailer (the US 3-S2, FHWA class 9): steer axle, drive tandem
+# 1.3 m apart 4.6 m behind it, the pin 0.25 m ahead of the drive tandem's centre, the trailer's
+# tandem 1.3 m apart 11.0 m behind the pin; axle loads near 53 / 151 / 151 kN (12,000 / 34,000 /
+# 34,000 lb).
+_TRACTOR_DEFAULTS = dict(
+    tractor_mass=5600.0, tractor_pitch_inertia=14000.0, trailer_mass=26300.0, trailer_pitch_inertia=420000.0,
+    tractor_to_pin=3.604, trailer_to_pin=5.81, cg_height=1.8,
+    axle_offsets_tractor=[-1.396, 3.204, 4.504], axle_offsets_trailer=[4.54, 5.84],
+    axle_masses=[700.0, 1100.0, 1100.0, 750.0, 750.0],
+    k_susp=[4.0e5, 1.0e6, 1.0e6, 1.0e6, 1.0e6], c_susp=[1.0e4, 2.0e4, 2.0e4, 2.0e4, 2.0e4],
+    k_tyre=[1.75e6, 3.5e6, 3.5e6, 3.5e6, 3.5e6], c_tyre=[2.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3])
+
+FAMILIES: dict[str, VehicleFamily] = {
+    "rigid_truck": VehicleFamily(
+        name="rigid_truck", description="planar rigid truck: body bounce and pitch, one DOF per axle",
+        geometry=("axle_offsets",), scalars={"body_mass": None, "pitch_inertia": None, "cg_height": 1.0},
+        arrays=("axle_offsets",) + PER_AXLE, damping_arrays=("c_susp", "c_tyre"),
+        positive=frozenset({"body_mass", "pitch_inertia", "axle_masses", "k_susp", "k_tyre"}),
+        build=_build_rigid, defaults=_RIGID_DEFAULTS),
+    "tractor_semitrailer": VehicleFamily(
+        name="tractor_semitrailer",
+        description="planar tractor-semitrailer: two bodies (bounce, pitch) joined by a pin, one DOF per axle",
+        geometry=("axle_offsets_tractor", "axle_offsets_trailer"),
+        scalars={"tractor_mass": None, "tractor_pitch_inertia": None, "trailer_mass": None,
+                 "trailer_pitch_inertia": None, "tractor_to_pin": None, "trailer_to_pin": None, "cg_height": 1.0},
+        arrays=("axle_offsets_tractor", "axle_offsets_trailer") + PER_AXLE, damping_arrays=("c_susp", "c_tyre"),
+        positive=frozenset({"tractor_mass", "tractor_pitch_inertia", "trailer_mass", "trailer_pitch_inertia",
+                            "tractor_to_pin", "trailer_to_pin", "axle_masses", "k_susp", "k_tyre"}),
+        build=_build_tractor, defaults=_TRACTOR_DEFAULTS),
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _family_model(name: str, shape: tuple[int, ...]) -> VehicleModel:
+    family = FAMILIES[name]
+    return family.build(family, shape)
+
+
 def _static_axle_split(assemble, params: dict[str, float]) -> np.ndarray:
     """Static wheel loads (N) of a vehicle standing on rigid level ground."""
     one = {k: np.array([v], dtype=float) for k, v in params.items()}
@@ -323,6 +686,7 @@ MODELS: dict[str, VehicleModel] = {
         dofs=("bounce",),
         wheels=("contact",),
         assemble=_sdof,
+        masses=("mass",),
         description="single-degree-of-freedom sprung mass (paper Fig. 1a): mass (kg), "
                     "stiffness (N/m), damping (N s/m)",
     ),
@@ -334,6 +698,7 @@ MODELS: dict[str, VehicleModel] = {
         dofs=("sprung", "unsprung"),
         wheels=("tyre",),
         assemble=_quarter_car,
+        masses=("sprung_mass", "unsprung_mass"),
         description="quarter car: sprung and unsprung mass, suspension and tyre springs and dampers",
     ),
     "half_car": VehicleModel(
@@ -348,7 +713,9 @@ MODELS: dict[str, VehicleModel] = {
         dofs=("bounce", "pitch", "axle_front", "axle_rear"),
         wheels=("front", "rear"),
         assemble=_half_car,
+        masses=("body_mass", "axle_mass_front", "axle_mass_rear"),
         description="half car (4 DOF): body bounce and pitch, front and rear axle masses",
+        with_axle_spacings=_two_axle_spacings,
     ),
     "two_axle_3d": VehicleModel(
         name="two_axle_3d",
@@ -358,8 +725,10 @@ MODELS: dict[str, VehicleModel] = {
         dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"),
         wheels=("fl", "fr", "rl", "rr"),
         assemble=_two_axle_3d,
+        masses=("body_mass", "wheel_mass"),
         description="the paper's full-scale two-axle 3D truck (7 DOF; defaults: Section 4.6)",
         signed=frozenset({"cg_shift"}),
+        with_axle_spacings=_two_axle_spacings,
     ),
 }
 MODELS["three_axle_3d"] = VehicleModel(
@@ -371,18 +740,39 @@ MODELS["three_axle_3d"] = VehicleModel(
     dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_t1l", "wheel_t1r", "wheel_t2l", "wheel_t2r"),
     wheels=("fl", "fr", "t1l", "t1r", "t2l", "t2r"),
     assemble=_three_axle_3d,
+    masses=("body_mass", "wheel_mass_front", "wheel_mass_rear"),
     description="three-axle truck: front axle and rear tandem 1.2 m apart (9 DOF; Section 5.2)",
     signed=frozenset({"cg_shift"}),
+    with_axle_spacings=_three_axle_spacings,
 )
 _TANDEM_A_FRONT, _TANDEM_A_REAR = _tandem_geometry()
 MODELS["three_axle_3d"].parameters.update(a_front=_TANDEM_A_FRONT, a_rear=_TANDEM_A_REAR)
 
 
+MODEL_NAMES = tuple(MODELS) + tuple(FAMILIES)
+"""Every vehicle model a scenario may name: the fixed ones, then the axle-count families."""
+
+
 def get_model(name: str) -> VehicleModel:
+    """A fixed model by name (families need their layout: :func:`resolve_model`)."""
     try:
         return MODELS[name]
     except KeyError:
-        raise ValueError(f"unknown vehicle model {name!r} (allowed: {', '.join(MODELS)})") from None
+        if name in FAMILIES:
+            return resolve_model(name, {})[0]
+        raise ValueError(f"unknown vehicle model {name!r} (allowed: {', '.join(MODEL_NAMES)})") from None
+
+
+def resolve_model(name: str, params: dict) -> tuple[VehicleModel, dict]:
+    """The model of a vehicle and its parameters with per-axle lists flattened to ``name[i]``
+    keys. For a fixed model the parameters come back as given; for a family
+    (``rigid_truck``, ``tractor_semitrailer``) the layout is read from the geometry arrays
+    (or is the family's default vehicle when none is given). Raises ValueError naming the key."""
+    if name in MODELS:
+        return MODELS[name], dict(params)
+    if name in FAMILIES:
+        return FAMILIES[name].expand(params)
+    raise ValueError(f"unknown vehicle model {name!r} (allowed: {', '.join(MODEL_NAMES)})")
 
 
 @dataclass(frozen=True)
@@ -406,24 +796,23 @@ class Vehicle:
     _model: VehicleModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        spec = get_model(self.model)
+        spec, given = resolve_model(self.model, self.params)
         object.__setattr__(self, "_model", spec)
         full = {}
         for name, default in spec.parameters.items():
-            if name in self.params:
-                full[name] = float(self.params[name])
+            if name in given:
+                full[name] = float(given[name])
             elif default is None:
                 raise ValueError(f"vehicle model {self.model!r} needs parameter {name!r}")
             else:
                 full[name] = float(default)
-        unknown = set(self.params) - set(spec.parameters)
+        unknown = set(given) - set(spec.parameters)
         if unknown:
             raise ValueError(f"unknown parameter(s) {sorted(unknown)} for vehicle model {self.model!r} "
                              f"(allowed: {', '.join(spec.parameters)})")
-        for name, v in full.items():
-            if not np.isfinite(v) or (name not in spec.signed and (v < 0 or (name in spec.positive and v == 0))):
-                bound = "> 0" if name in spec.positive else ">= 0"
-                raise ValueError(f"{name} must be {bound}, got {v!r}")
+        problems = spec.problems(full)
+        if problems:
+            raise ValueError("; ".join(problems))
         if not (np.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
         if not np.isfinite(self.acceleration):

@@ -6,9 +6,10 @@ x-derivatives and bottom strain shapes evaluated at any point of the deck (Eq. 5
 """
 
 from vbident.bridge.beam import BeamBridge
+from vbident.bridge.continuous import ContinuousBeamBridge
 from vbident.bridge.modal import Bridge, ModalBridge
 from vbident.bridge.files import (read_ansys_rst, read_modal_csv, read_modal_npz, write_modal_csv,
                                   write_modal_npz)
 
-__all__ = ["Bridge", "BeamBridge", "ModalBridge", "read_modal_npz", "write_modal_npz", "read_modal_csv",
+__all__ = ["Bridge", "BeamBridge", "ContinuousBeamBridge", "ModalBridge", "read_modal_npz", "write_modal_npz", "read_modal_csv",
            "write_modal_csv", "read_ansys_rst"]

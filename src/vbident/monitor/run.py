@@ -38,7 +38,7 @@ def _scenario(path: str):
         raise VbidentError(f"{path}: identify: missing (the monitor needs an [identify] table)")
     for k, t in enumerate(built.vehicles):
         mine = {p.name for p in built.spec.identify.parameters if p.vehicle == k}
-        masses = sorted(n for n in t.params if "mass" in n)
+        masses = list(t.spec.masses)
         if not mine & set(masses):
             raise VbidentError(f"{path}: identify.parameters: template vehicles[{k}] ({t.model}) identifies "
                                f"{sorted(mine) or 'nothing'} -- no mass, so every gross weight would be the "
@@ -163,10 +163,10 @@ def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
     with it (the paper's simplification when the axle counts differ). With several, the first
     whose axle count equals the detected one (``len(spacings) + 1``) is taken; no match is an
     error naming the counts available; without axle spacings the first template is taken.
-    When the axle counts agree the template's geometry is set from the detected spacings:
-    wheelbase (two-axle models: ``a_front + a_rear`` scaled to the first spacing, keeping the
-    centre of mass at the same fraction of it), and for ``three_axle_3d`` the tandem spacing
-    (second spacing) with the front axle to tandem centre ``s1 + s2 / 2``.
+    When the axle counts agree the template's geometry is set from the detected spacings by the
+    model's own rule (``VehicleModel.with_axle_spacings``, see docs/vehicles.md): two-axle
+    models scale ``a_front + a_rear`` to the first spacing, ``three_axle_3d`` takes the tandem
+    spacing from the second, the multi-axle planar models place every axle where detected.
     """
     counts = [axle_count(t) for t in templates]
     if spacings is None or len(templates) == 1:
@@ -179,18 +179,11 @@ def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
         k = counts.index(n)
     t = templates[k]
     params = dict(t.params)
-    if spacings is not None and len(spacings) + 1 == counts[k] and "a_front" in params:
+    if spacings is not None and len(spacings) + 1 == counts[k] and t.spec.with_axle_spacings is not None:
         s = [float(x) for x in spacings]
         if any(not np.isfinite(x) or x <= 0 for x in s):
             raise VbidentError(f"{where}: axle_spacings_m must be positive, got {list(spacings)}")
-        if t.model == "three_axle_3d":
-            params["tandem_spacing"] = s[1]
-            wheelbase = s[0] + s[1] / 2
-        else:
-            wheelbase = s[0]
-        scale = wheelbase / (params["a_front"] + params["a_rear"])
-        params["a_front"] *= scale
-        params["a_rear"] *= scale
+        params = t.spec.with_axle_spacings(params, s)
     return k, params
 
 

@@ -23,21 +23,39 @@ from vbident.sensors import add_noise
 from vbident.simulate import Crossing
 from vbident.vehicles import Vehicle
 
-MASS_KEYS = {"two_axle_3d": ("body_mass", "wheel_mass"), "three_axle_3d": ("body_mass", "wheel_mass_front",
-                                                                            "wheel_mass_rear")}
 SPRING_KEYS = ("k_susp_front", "k_susp_rear", "c_susp_front", "c_susp_rear", "k_tyre_front", "k_tyre_rear")
 
 
 def draw_truck(model: str, rng: np.random.Generator, scale: float, spread: float) -> dict[str, float]:
-    """Parameters of one truck of ``model``: the model's defaults with every mass times
-    ``scale``, and -- for ``spread`` > 0 -- the fleet's variety: wheelbase times
-    U(1 - spread, 1 + spread); tandem spacing 1.2 m times U(1, 1 + spread); load position
-    (``cg_shift``) U(-1, 1) * spread * wheelbase / 2; each suspension and tyre stiffness and
-    damper times U(1 - 1.5 spread, 1 + 1.5 spread); pitch and roll inertia times
-    scale * U(1 - spread, 1 + spread). ``spread = 0`` gives the model's own truck scaled."""
-    v = Vehicle(model, {}, speed=1.0).params
-    params = {m: v[m] * scale for m in MASS_KEYS.get(model, ())}
-    if spread <= 0 or model not in MASS_KEYS:
+    """Parameters of one truck of ``model``: the model's defaults with every mass
+    (``VehicleModel.masses``) times ``scale``, and -- for ``spread`` > 0 -- the fleet's variety.
+    Two- and three-axle 3D trucks: wheelbase times U(1 - spread, 1 + spread); tandem spacing
+    1.2 m times U(1, 1 + spread); load position (``cg_shift``) U(-1, 1) * spread * wheelbase / 2;
+    each suspension and tyre stiffness and damper times U(1 - 1.5 spread, 1 + 1.5 spread); pitch
+    and roll inertia times scale * U(1 - spread, 1 + spread). Multi-axle planar trucks
+    (``rigid_truck``, ``tractor_semitrailer``): every axle spacing times U(1 - spread,
+    1 + spread) (the model's ``with_axle_spacings``), every per-axle spring and damper times
+    U(1 - 1.5 spread, 1 + 1.5 spread), the pitch inertias times scale * U(1 - spread, 1 + spread).
+    ``spread = 0`` gives the model's own truck scaled."""
+    from vbident.monitor.bwim import vehicle_axles
+    from vbident.vehicles import PER_AXLE
+
+    veh = Vehicle(model, {}, speed=1.0)
+    v, spec = veh.params, veh.spec
+    params = {m: v[m] * scale for m in spec.masses}
+    if spread <= 0:
+        return params
+    if spec.family is not None:
+        spacings = vehicle_axles(veh)[0] * rng.uniform(1 - spread, 1 + spread, len(spec.wheels) - 1)
+        geometry = spec.with_axle_spacings(v, list(spacings))
+        params.update((k, x) for k, x in geometry.items() if "offsets" in k or k.endswith("_to_pin"))
+        for k in v:
+            if k.split("[")[0] in PER_AXLE[1:]:
+                params[k] = v[k] * rng.uniform(1 - 1.5 * spread, 1 + 1.5 * spread)
+            elif k.endswith("pitch_inertia"):
+                params[k] = v[k] * scale * rng.uniform(1 - spread, 1 + spread)
+        return params
+    if "a_front" not in v or "roll_inertia" not in v:
         return params
     wheelbase = (v["a_front"] + v["a_rear"]) * rng.uniform(1 - spread, 1 + spread)
     ratio = wheelbase / (v["a_front"] + v["a_rear"])
