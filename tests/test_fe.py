@@ -211,8 +211,11 @@ def test_cache_avoids_rebuild_and_keys_on_inputs(monkeypatch, tmp_path):
 
 
 def test_scenario_keys_are_the_builders_inputs():
-    assert set(SlabSpec.model_fields) - {"kind"} == {f.name for f in dataclasses.fields(fe.SlabModel)}
-    assert set(GirderSpec.model_fields) - {"kind"} == {f.name for f in dataclasses.fields(fe.GirderModel)}
+    """Every key of a slab/girder table is a builder input, except the damping keys every bridge
+    kind shares (applied to the modes after the build)."""
+    shared = {"kind", "damping", "rayleigh_modes"}
+    assert set(SlabSpec.model_fields) - shared == {f.name for f in dataclasses.fields(fe.SlabModel)}
+    assert set(GirderSpec.model_fields) - shared == {f.name for f in dataclasses.fields(fe.GirderModel)}
 
 
 def test_paper_slab_example_scenario_simulates(tmp_path):

@@ -5,12 +5,34 @@ Engineering Structures 31 (2009): a modal bridge coupled with linear multibody v
 the contact points, solved in time, and an optimiser over the vehicle parameters.
 """
 
-from vbident.bridge import BeamBridge, Bridge, ContinuousBeamBridge, ModalBridge, read_modal_npz, write_modal_npz
-from vbident.errors import DataFileError, ScenarioError, VbidentError
-from vbident.road import FeatureRoad, HarmonicRoad, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road
-from vbident.sensors import Sensor, add_noise
-from vbident.simulate import Crossing, SimulationResult
-from vbident.vehicles import GRAVITY, MODELS, Vehicle
+import importlib
+
+_LAZY = {
+    "vbident.bridge": ("BeamBridge", "Bridge", "ContinuousBeamBridge", "ModalBridge", "read_modal_npz",
+                       "write_modal_npz"),
+    "vbident.errors": ("DataFileError", "ScenarioError", "VbidentError"),
+    "vbident.road": ("FeatureRoad", "HarmonicRoad", "ProfileRoad", "RoadFeature", "SmoothRoad", "iso8608_road"),
+    "vbident.sensors": ("Sensor", "add_noise"),
+    "vbident.simulate": ("Crossing", "SimulationResult"),
+    "vbident.vehicles": ("GRAVITY", "MODELS", "Vehicle"),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    """The public names, imported on first use (PEP 562): ``import vbident`` and the command
+    line's ``--help`` stay fast; ``from vbident import Crossing`` imports the simulator."""
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'vbident' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_WHERE))
+
 
 __version__ = "0.1.0"
 

@@ -7,13 +7,13 @@ with code 2, never a traceback.
 from __future__ import annotations
 
 import functools
+import math
 import sys
 import time
 from importlib import resources
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
 from vbident.errors import VbidentError
@@ -52,7 +52,7 @@ def simulate(
     from vbident.scenario import load_scenario
     from vbident.sensors import add_noise
 
-    if noise is not None and not (np.isfinite(noise) and noise >= 0):
+    if noise is not None and not (math.isfinite(noise) and noise >= 0):
         _fail(f"--noise: {noise!r} is not allowed (a fraction >= 0, e.g. 0.05 for 5 %)")
     if seed is not None and seed < 0:
         _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
@@ -257,6 +257,7 @@ def identify(
     typer.echo(f"wrote {output}")
     if plot is not None:
         from vbident.plots import plot_identification
+        import numpy as np
         values = np.array([[p.value for p in result.parameters]])
         rec = crossing.simulate(values, names=[(p.vehicle, p.name) for p in result.parameters],
                                 record_states=False)
@@ -334,7 +335,7 @@ def calibrate(
     if cal.road is not None:
         r = cal.road
         out.print(f"road: {r.x.size} nodes every {r.x[1] - r.x[0]:g} m over x = {r.x[0]:.2f} .. {r.x[-1]:.2f} m, "
-                  f"RMS elevation {1e3 * np.sqrt(np.mean(r.elevation**2)):.2f} mm; J per run "
+                  f"RMS elevation {1e3 * float((r.elevation**2).mean()) ** 0.5:.2f} mm; J per run "
                   f"{', '.join(f'{a:.3g} -> {b:.3g}' for a, b in zip(r.objective_initial_per_run, r.objective_per_run))} "
                   f"({r.simulations} simulations, {r.elapsed_s:.1f} s)")
     if cal.gains():
@@ -447,7 +448,7 @@ def demo(
     from vbident.scenario import load_scenario
     from vbident.sensors import add_noise
 
-    if not (np.isfinite(noise) and 0 <= noise < 1):
+    if not (math.isfinite(noise) and 0 <= noise < 1):
         _fail(f"--noise: {noise!r} is not allowed (a fraction in [0, 1))")
     if seed < 0:
         _fail(f"--seed: {seed} is not allowed (an integer >= 0)")

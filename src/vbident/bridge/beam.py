@@ -23,8 +23,29 @@ import numpy as np
 from vbident.bridge.modal import ModalBridge
 
 
+class LineBeam:
+    """What every analytic beam shares in the Bridge interface: a line deck from x = 0, Hz from
+    ``omega``, the damping ratio broadcast over the modes, strain when ``bottom_fibre`` is set."""
+
+    x_start = 0.0
+    is_line = True
+    y_range = None
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.omega / (2.0 * np.pi)
+
+    @property
+    def damping_ratios(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.damping_ratio, dtype=float), (self.n_modes,)).copy()
+
+    @property
+    def has_strain(self) -> bool:
+        return self.bottom_fibre is not None
+
+
 @dataclass(frozen=True)
-class BeamBridge:
+class BeamBridge(LineBeam):
     """Analytic simply supported beam (``kind = "beam"`` in a scenario).
 
     Parameters
@@ -72,24 +93,8 @@ class BeamBridge:
         return self._k**2 * np.sqrt(self.youngs_modulus * self.second_moment / self.mass_per_length)
 
     @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self.omega / (2.0 * np.pi)
-
-    @property
-    def damping_ratios(self) -> np.ndarray:
-        return np.broadcast_to(np.asarray(self.damping_ratio, dtype=float), (self.n_modes,)).copy()
-
-    x_start = 0.0
-    is_line = True
-    y_range = None
-
-    @property
     def x_end(self) -> float:
         return float(self.length)
-
-    @property
-    def has_strain(self) -> bool:
-        return self.bottom_fibre is not None
 
     @property
     def _amp(self) -> float:

@@ -104,6 +104,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from vbident.bridge.beam import LineBeam
 from vbident.bridge.modal import ModalBridge
 
 __all__ = ["ContinuousBeamBridge"]
@@ -285,7 +286,7 @@ def _support_values(name, v, n_supports, unit, meaning):
 
 # --------------------------------------------------------------------------- the bridge
 @dataclass(frozen=True)
-class ContinuousBeamBridge:
+class ContinuousBeamBridge(LineBeam):
     """Uniform Euler-Bernoulli beam continuous over several spans, exact modes (see module).
 
     Parameters
@@ -418,17 +419,6 @@ class ContinuousBeamBridge:
         """Natural circular frequencies (rad/s), ascending."""
         return self._omega.copy()
 
-    @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self._omega / (2.0 * np.pi)
-
-    @property
-    def damping_ratios(self) -> np.ndarray:
-        return np.broadcast_to(np.asarray(self.damping_ratio, dtype=float), (self.n_modes,)).copy()
-
-    x_start = 0.0
-    is_line = True
-    y_range = None
 
     @property
     def x_end(self) -> float:
@@ -438,10 +428,6 @@ class ContinuousBeamBridge:
     def supports(self) -> np.ndarray:
         """x of every support (m), from 0 to ``x_end``."""
         return self._xs
-
-    @property
-    def has_strain(self) -> bool:
-        return self.bottom_fibre is not None
 
     def _evaluate(self, x, order: int) -> np.ndarray:
         x = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
