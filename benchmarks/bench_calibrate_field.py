@@ -58,7 +58,8 @@ def main(argv=None) -> int:
                   f"{getattr(STRAIN_UPDATED, it['label'][3:]):.4g}), std {100 * it['relative_std']:.2g} %")
     print(f"# calibration ({', '.join(update)}, update_modes {update_modes}) from 3 runs: "
           f"{time.perf_counter() - t0:.0f} s, {res.evaluations} simulations, "
-          f"J {sum(res.objective_initial_per_run):.3g} -> {res.objective:.3g}")
+          f"J {sum(res.objective_initial_per_run):.3g} -> {res.objective:.3g}"
+          + (f", continuation {', '.join(f'{c:.3g}' for c in res.continuation)} Hz" if res.continuation else ""))
     print("frequencies (Hz): truth", truth_bridge.frequencies_hz[:5].round(3), "model", other.frequencies_hz[:5].round(3),
           "calibrated", res.bridge.frequencies_hz[:5].round(3))
     truck = Vehicle("three_axle_3d", {}, speed=10.0, x0=0.0, y=LANE_Y, label="truck")

@@ -11,7 +11,7 @@ import pytest
 from tests import reference_vbi as rv
 from tests import vbi_cases as vc
 from tests.test_identify_independent import independent
-from vbident import BeamBridge, add_noise, iso8608_road
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, add_noise, iso8608_road
 from vbident.calibrate import Calibration, Run, calibrate
 from vbident.road import roughness_of_class
 
@@ -407,6 +407,10 @@ def test_calibrate_command_road_and_influence_lines(tmp_path):
     (lambda s: s.replace('update = ["stiffness", "damping"]', 'update = []'), ["calibrate", "nothing to calibrate"]),
     (lambda s: s.replace('update = ["stiffness", "damping"]', 'road = true\nroad_class = "Q"'),
      ["calibrate.road_class", "Q"]),
+    (lambda s: s.replace('update = ["stiffness", "damping"]', 'update = ["stiffness"]\ncontinuation = [3.0, 2.0]'),
+     ["calibrate.continuation", "ascending", "[3.0, 2.0]"]),
+    (lambda s: s.replace('update = ["stiffness", "damping"]', 'update = ["stiffness"]\ncontinuation = [2000.0]'),
+     ["continuation", "2000.0 Hz", "Nyquist"]),
 ])
 def test_bad_calibration_input(tmp_path, change, parts):
     from typer.testing import CliRunner
@@ -421,3 +425,32 @@ def test_bad_calibration_input(tmp_path, change, parts):
     assert "Traceback" not in r.output
     for part in parts:
         assert part in r.output, r.output
+
+
+def test_continuation_avoids_the_side_minimum_of_a_ringing_bridge():
+    """An undamped bridge rings after the vehicle has left: with the model's frequencies 48 %
+    low (the truth 2.2 times stiffer) the full-band least squares from the model stops in a side
+    minimum (the free vibration a cycle off); the default continuation -- a first fit below half
+    the model's fundamental, where the records are quasi-static -- reaches the truth, in fewer
+    simulations. Data: the independent reference solver, 2 % noise."""
+    sensors = [("mid_d", "displacement", 15.0), ("q_d", "displacement", 7.5)]
+    model = BeamBridge(**vc.BEAM_30, modes=4, damping_ratio=0.0)
+    truth = dict(vc.BEAM_30)
+    truth["youngs_modulus"] *= 2.2
+    ref = rv.AnalyticBeam(**truth, modes=4, damping_ratio=0.0)
+    runs = []
+    for k, v in enumerate((12.0, 18.0)):
+        cr = Crossing(model, [Vehicle("half_car", dict(vc.HALF_CAR), speed=v)], [Sensor(*s) for s in sensors],
+                      dt=2e-3, duration=30.0 / v + 3.0)
+        data = rv.solve(ref, [rv.vehicle("half_car", vc.HALF_CAR, speed=v)], cr.time, None,
+                        [rv.Station(*s) for s in sensors]).responses
+        runs.append(Run(f"run{k}", cr, add_noise(data, 0.02, seed=k + 1)))
+    names = [s[0] for s in sensors]
+    plain = calibrate(Calibration(model, runs, names, ["stiffness"]), continuation=())
+    default = calibrate(Calibration(model, runs, names, ["stiffness"]))
+    assert default.continuation == pytest.approx((0.5 * model.frequencies_hz[0],))
+    assert default.to_dict()["continuation_hz"] == list(default.continuation)
+    assert items(default)["stiffness"]["to"] == pytest.approx(2.2, rel=2e-3)
+    assert abs(items(plain)["stiffness"]["to"] - 2.2) > 0.1                  # the side minimum
+    assert plain.objective > 10 * default.objective
+    assert default.evaluations < plain.evaluations

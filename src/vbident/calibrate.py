@@ -163,6 +163,7 @@ class Calibration:
         self.unknowns = unknowns
         self.scales = [np.linalg.norm(r.measured, axis=1) for r in runs]
         self.evaluations = 0
+        self.band: float | None = None             # Hz: fit the low-passed records (continuation)
         # the road profiled out (variable projection): at every bridge, the MAP profile on the basis
         self.road = road
         if road is not None:
@@ -254,7 +255,30 @@ class Calibration:
             dz = np.linalg.solve(H, rhs)
             z = zc + dz
             sims = [g[:, None] * (f + Gk @ dz) for f, Gk in zip(on_zc, self.road.G)]
+        if self.band is not None:                  # a continuation stage: both sides low-passed
+            from scipy.signal import sosfiltfilt
+            filt = self._band_filters()
+            return [(sosfiltfilt(sos, s, axis=-1) - m) / sc[:, None]
+                    for s, (sos, m, sc) in zip(sims, filt)], z
         return [(s - run.measured) / sc[:, None] for s, run, sc in zip(sims, self.runs, self.scales)], z
+
+    def _band_filters(self):
+        """Per run: the 4th-order Butterworth low-pass at ``band`` (Hz), the filtered measured
+        record and its per-channel norms (cached per band)."""
+        from scipy.signal import butter, sosfiltfilt
+        key = ("band", self.band)
+        if key not in self.__dict__:
+            out = []
+            for run in self.runs:
+                fs = 1.0 / run.crossing.dt
+                if not 0 < self.band < fs / 2:
+                    raise ValueError(f"continuation: {self.band!r} Hz is not below run {run.name!r}'s Nyquist "
+                                     f"frequency ({fs / 2:g} Hz)")
+                sos = butter(4, self.band, fs=fs, output="sos")
+                m = sosfiltfilt(sos, run.measured, axis=-1)
+                out.append((sos, m, np.maximum(np.linalg.norm(m, axis=1), 1e-300)))
+            self.__dict__[key] = out
+        return self.__dict__[key]
 
     def run_residuals(self, x: np.ndarray) -> list[np.ndarray]:
         """Normalised residuals (S, T) of every run (identify's: each channel by its measured norm);
@@ -283,6 +307,7 @@ class CalibrationResult:
     objective_initial_per_run: list[float]
     evaluations: int
     elapsed_s: float
+    continuation: tuple[float, ...] = ()   # the low-passed stages' cut-offs (Hz) before the full band
 
     @property
     def bridge(self) -> ModalBridge:
@@ -322,14 +347,44 @@ class CalibrationResult:
                      for r, a, b in zip(cal.runs, self.objective_initial_per_run, self.objective_per_run)],
             "objective": self.objective, "noise_std": self.noise_std,
             "evaluations": self.evaluations, "elapsed_s": self.elapsed_s,
+            "continuation_hz": list(self.continuation),
             "regularisation": "Gaussian prior on the log factors toward the initial model, relative std prior_std "
                               "(gains: gain_prior_std); "
                               "noise variance from an unregularised first pass (empirical Bayes); no prior on damping",
         }
 
 
-def calibrate(cal: Calibration, max_iterations: int = 100) -> CalibrationResult:
-    """Fit the calibration problem (two passes: unregularised for s^2, then with the prior)."""
+FREQUENCY_ITEMS = ("stiffness", "frequencies", "mass", "fe")
+"""Update items that move the bridge's frequencies (and so can skip a cycle of its free vibration)."""
+
+
+def default_continuation(cal: Calibration) -> tuple[float, ...]:
+    """The continuation ``calibrate`` takes unless told: when an item moves the frequencies
+    (``FREQUENCY_ITEMS``), one low-passed stage at half the initial model's fundamental
+    frequency (``CONTINUATION_FRACTION``), if that is below every run's Nyquist frequency; none
+    otherwise, and none with an estimated road."""
+    if cal.road is None and any(u.item in FREQUENCY_ITEMS for u in cal.unknowns):
+        cut = CONTINUATION_FRACTION * float(cal.base.frequencies_hz[0])
+        if all(cut < 0.5 / r.crossing.dt for r in cal.runs):
+            return (cut,)
+    return ()
+
+
+CONTINUATION_FRACTION = 0.5
+"""Default continuation cut-off, as a fraction of the initial model's fundamental frequency.
+Below it the records are the quasi-static response, smooth in the model's inputs; the full
+band's free vibration puts a few per cent of frequency error out of phase with the measurement
+(cycle skipping), and the least squares stops in a side minimum. The Table 11 girder study
+(docs/calibration.md, three ``fe:`` moduli): without it J 25 -> 19.1 in a side minimum, with it
+(2.7 Hz) J -> 0.022 at the noise, the moduli within 1 %. The undamped 30 m beam 2.2x stiffer
+than the model (tests/test_calibrate.py): without it the stiffness stops at 2.00, with it 2.20,
+in 82 instead of 410 simulations."""
+
+
+def calibrate(cal: Calibration, max_iterations: int = 100, continuation=None) -> CalibrationResult:
+    """Fit the calibration problem: the continuation stages (least squares on the records
+    low-passed at each cut-off, ascending; default :func:`default_continuation`), then two
+    full-band passes (unregularised for s^2, then with the prior)."""
     from scipy.optimize import least_squares
 
     t0 = time.perf_counter()
@@ -341,7 +396,19 @@ def calibrate(cal: Calibration, max_iterations: int = 100) -> CalibrationResult:
     initial = cal.objective_per_run(x0)
     kw = dict(bounds=(lo, hi), method="trf", x_scale=1.0, diff_step=1e-6, xtol=1e-12, ftol=1e-12, gtol=1e-12,
               max_nfev=max_iterations)
-    first = least_squares(cal.data_residuals, x0, **kw)
+    cuts = tuple(default_continuation(cal) if continuation is None else continuation)
+    if any(not (np.isfinite(c) and c > 0) for c in cuts) or list(cuts) != sorted(cuts):
+        raise ValueError(f"continuation: cut-offs must be positive and ascending (Hz), got {list(cuts)}")
+    if cuts and cal.road is not None:
+        raise ValueError("continuation: not with an estimated road (the road's basis is full-band)")
+    start = x0
+    for cut in cuts:
+        cal.band = float(cut)
+        try:
+            start = least_squares(cal.data_residuals, start, **kw).x
+        finally:
+            cal.band = None
+    first = least_squares(cal.data_residuals, start, **kw)
     r = cal.data_residuals(first.x)
     n, p = r.size, x0.size
     s = float(np.sqrt(max(r @ r / max(n - p, 1), 1e-30)))
@@ -352,7 +419,7 @@ def calibrate(cal: Calibration, max_iterations: int = 100) -> CalibrationResult:
 
     # from the unregularised optimum and from the initial model (the first pass may have drifted
     # along a direction only the prior pins): the lower regularised objective wins
-    starts = (first.x,) if any(u.item == "fe" for u in cal.unknowns) else (first.x, x0)   # FE rebuilds are dear
+    starts = (first.x,) if any(u.item == "fe" for u in cal.unknowns) or cuts else (first.x, x0)  # FE builds are dear
     sol = min((least_squares(fun, start, **kw) for start in starts), key=lambda r: r.cost)
     J = sol.jac
     try:
@@ -362,7 +429,7 @@ def calibrate(cal: Calibration, max_iterations: int = 100) -> CalibrationResult:
         std = np.full(p, np.inf)
     per_run = cal.objective_per_run(sol.x)
     return CalibrationResult(cal, sol.x, std, s, float(sum(per_run)), per_run, initial, cal.evaluations,
-                             time.perf_counter() - t0)
+                             time.perf_counter() - t0, cuts)
 
 
 # ---------------------------------------------------------------------------- the road
@@ -702,7 +769,7 @@ def calibrate_bridge_and_road(initial_bridge, runs: list[Run], sensors: list[str
                               roughness: float | None = None, road_spacing: float = ROAD_SPACING,
                               rounds: int = 8, update_modes: int | None = None, prior_std: float = 0.3,
                               gain_prior_std: float = 0.05, max_iterations: int = 100, fe_model=None,
-                              status=None) -> JointResult:
+                              continuation=None, status=None) -> JointResult:
     """The bridge (``update``) and, with ``roughness`` (the road prior's Gd(0.1), m^3), the road.
 
     Both unknown: in rounds, the road on the current bridge (:func:`estimate_road`, which also
@@ -731,7 +798,7 @@ def calibrate_bridge_and_road(initial_bridge, runs: list[Run], sensors: list[str
             cal = Calibration(initial_bridge, runs, sensors, list(update), update_modes, prior_std, gain_prior_std,
                               road=basis, road_noise_std=None if road_est is None else road_est.noise_std,
                               fe_model=fe_model)
-            bridge_result = calibrate(cal, max_iterations)
+            bridge_result = calibrate(cal, max_iterations, continuation if basis is None else ())
             bridge = bridge_result.bridge
             gains = cal.gains(bridge_result.x)
             if previous is not None and np.max(np.abs(bridge_result.x - previous)) < ROUND_TOLERANCE:
@@ -757,6 +824,7 @@ def calibrate_scenario(built, source: str, status=None) -> ScenarioCalibration:
                                           road_spacing=spec.road_spacing, rounds=spec.road_rounds,
                                           update_modes=spec.update_modes, prior_std=spec.prior_std,
                                           gain_prior_std=spec.gain_prior_std, max_iterations=spec.max_iterations,
+                                          continuation=spec.continuation,
                                           fe_model=fe_model_of(built.spec.bridge), status=status)
         if joint.road is not None:
             runs = _with_road(runs, joint.road.road())

@@ -464,7 +464,15 @@ class CalibrateSpec(_Section):
     road_spacing: PosFloat = 0.1
     road_rounds: PosInt = 8
     influence_spacing: PosFloat = 0.25
+    continuation: list[PosFloat] | None = None
     runs: list[CalibrateRunSpec] = Field(min_length=1)
+
+    @field_validator("continuation")
+    @classmethod
+    def _ascending(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and v != sorted(set(v)):
+            raise ValueError(f"cut-offs must be strictly ascending (Hz), got {v}")
+        return v
 
     @field_validator("update")
     @classmethod
