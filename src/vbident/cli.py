@@ -325,7 +325,9 @@ def calibrate(
     if result is not None:
         table = Table(title=f"bridge calibrated from {len(result.objective_per_run)} run(s): J "
                             f"{sum(result.objective_initial_per_run):.3e} -> {result.objective:.3e}, "
-                            f"{result.evaluations} simulations, {result.elapsed_s:.1f} s")
+                            f"{result.evaluations} simulations, {result.elapsed_s:.1f} s"
+                            + (f"; continuation from {', '.join(f'{c:.3g}' for c in result.continuation)} Hz"
+                               if result.continuation else ""))
         for col in ("item", "from", "to", "std", "determined"):
             table.add_column(col, justify="left" if col == "item" else "right")
         for it in result.items():
