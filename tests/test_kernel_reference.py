@@ -175,6 +175,24 @@ def test_exact_light_vehicle_lifting_off(calls):
         assert np.any(air[:, :, :-1] & (F[:, :, 1:] > 0))                    # and it lands again
 
 
+@pytest.mark.parametrize("model, params", [("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 0.0}),
+                                           ("half_car", LIGHT_HALF_CAR)])
+def test_exact_with_precomputed_contact_products(calls, model, params):
+    """A batch sharing one geometry (an identification's): the kernel takes the condensation's
+    modal sums precomputed per step (``contact_products``), the reference sums them itself;
+    with tyre dampers (half car) and without (SDOF: E2, E3 unused)."""
+    bridge = BeamBridge(**YY, modes=20, damping_ratio=0.02, bottom_fibre=0.5)
+    name = "mass" if model == "sdof" else "body_mass"
+    car = Vehicle(model, params, speed=25.0, x0=-2.0)
+    sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 10.0), Sensor("e", "strain", 12.5)]
+    crossing = Crossing(bridge, [car], sensors, iso8608_road(64e-6, seed=2), dt=1e-3)
+    values = np.linspace(0.7, 1.3, 8)[:, None] * params[name]
+    ours, ref, args = simulate_both(calls, crossing, values, [(0, name)])
+    assert np.unique(args[8]).size == 1 and args[39]                           # one geometry: precomputed
+    assert (args[41].shape == (1, 1, 1, 1)) == (model == "sdof")              # E2 only with dampers
+    assert_agree(ours, ref)
+
+
 # ============================================================================ RK4
 def test_rk4_sdof_on_a_beam(calls):
     crossing, values, names = sdof_crossing("rk4")

@@ -619,11 +619,32 @@ def _coefficients_over(omega, zeta, duration):
     return out
 
 
+def contact_products(N, dN, B1, D1, dampers: bool):
+    """The modal sums of the exact step's condensation that depend only on the geometry and the
+    bridge: ``E1 = N B1 N^T``, ``E2 = N D1 N^T``, ``E3 = N' B1 N^T`` per geometry and step, each
+    (G, T, nc, nc) (E2, E3 only with ``dampers``, else (1, 1, 1, 1) zeros)."""
+    NB = N * B1
+    E1 = np.ascontiguousarray(NB @ np.swapaxes(N, -1, -2))
+    if not dampers:
+        z = np.zeros((1, 1, 1, 1))
+        return E1, z, z
+    E2 = np.ascontiguousarray((N * D1) @ np.swapaxes(N, -1, -2))
+    E3 = np.ascontiguousarray((dN * B1) @ np.swapaxes(N, -1, -2))
+    return E1, E2, E3
+
+
+PRECOMPUTE_PER_MEMBER = 4
+"""The exact kernel takes the condensation's modal sums precomputed (:func:`contact_products`)
+when the batch has at least this many members per distinct geometry (the usual identification
+batch: every member rides the same kinematics); with fewer the arrays would cost more memory
+than the sums save."""
+
+
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
                  Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                  xi0, xid0, u0, v0, F0init,
-                 Ps, is_acc, out_every, n_int,
+                 Ps, is_acc, out_every, n_int, pre, E1, E2, E3,
                  resp, forces, ustore, astore, record_states):
     """Exact modal and vehicle propagation with first-order-hold contact forces (see
     :func:`modal_foh_coefficients`, :func:`vehicle_foh_matrices` and docs/model.md).
@@ -648,6 +669,10 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
     A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv)
     and ``accelerating`` (bool: any pl axd nonzero); A (B, nc, nv); kt, ct (B, nc); initial
     state xi0, xid0 (B, m), u0, v0 (B, nv), F0init (B, nc); Ps (S, m), is_acc (S,).
+    With ``pre`` the modal sums of the condensation, which depend on the geometry and the
+    bridge only, come precomputed per geometry and step (:func:`contact_products`): E1 = N B1 N^T,
+    E2 = N D1 N^T, E3 = N' B1 N^T, each (G, n_int+1, nc, nc) -- summed once per geometry instead
+    of once per batch member; without (many distinct geometries) they are summed here.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
     B = gidx.shape[0]
@@ -798,7 +823,13 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                     e2 = 0.0
                     e3 = 0.0
                     e4 = 0.0
-                    if ct[b, j] != 0.0 or ct[b, l] != 0.0:
+                    if pre:
+                        e1 = E1[gi, k, j, l]
+                        if ct[b, j] != 0.0 or ct[b, l] != 0.0:
+                            e2 = E2[gi, k, j, l]
+                            e3 = E3[gi, k, j, l]
+                            e4 = E3[gi, k, l, j]
+                    elif ct[b, j] != 0.0 or ct[b, l] != 0.0:
                         for i in range(m):
                             nj = Nc[gi, k, j, i]
                             nl = Nc[gi, k, l, i]

@@ -146,6 +146,7 @@ class Crossing:
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
         self._kink_cache: list = []
+        self._product_cache: list = []
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -331,12 +332,14 @@ class Crossing:
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
             ev_step, ev_kx, ev_kv = self._kinks(geo, h, cb[8])
+            pre = B_ >= integrate.PRECOMPUTE_PER_MEMBER * geo.N.shape[0]
+            E1, E2, E3 = self._products(geo, h, cb, bool(np.any(veh.c != 0))) if pre else (np.zeros((1, 1, 1, 1)),) * 3
             integrate.exact_kernel(
                 self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv,
                 Phi, G0, G1, c(W), c(W0), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
                 c(veh.gravity), c(veh.pitch_load), axd, accelerating, c(veh.A), c(veh.k), c(veh.c),
                 c(q0), c(qd0), c(u0), v0, c(F0),
-                self.Ps, self.is_acc, substeps, n_int,
+                self.Ps, self.is_acc, substeps, n_int, pre, E1, E2, E3,
                 resp, forces, ust, ast, record_states)
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
@@ -378,6 +381,16 @@ class Crossing:
                                            self.bridge.x_start, self.bridge.x_end)
         self._kink_cache = ([(geo, h, kinks)] + self._kink_cache)[:GEOMETRY_CACHE]
         return kinks
+
+    def _products(self, geo: ContactGeometry, h: float, cb: np.ndarray, dampers: bool):
+        """:func:`vbident.integrate.contact_products` of a contact geometry and step (they depend
+        on nothing else: kept beside the geometry cache, as many entries)."""
+        for entry in self._product_cache:
+            if entry[0] is geo and entry[1] == h and entry[2] == dampers:
+                return entry[3]
+        products = integrate.contact_products(geo.N, geo.dN, cb[9], cb[10], dampers)
+        self._product_cache = ([(geo, h, dampers, products)] + self._product_cache)[:GEOMETRY_CACHE]
+        return products
 
     def geometry(self) -> ContactGeometry:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
