@@ -23,7 +23,8 @@ each lane, 2 % noise), measures the B-WIM influence lines from them (the B-WIM c
 the calibrated one), and with ``--unknown-road`` also estimates the road profile, which the
 identification then uses; ``--no-gains``: calibrate stiffness and damping only. ``--scheduler``: the
 same code against a separate ``dask scheduler`` process and two ``dask worker`` processes on loopback,
-for the events/min of the remote mode.
+for the events/min of the remote mode. ``--workers=N``: N local worker processes (or N remote
+ones with ``--scheduler``) instead of one per core.
 
 The paper's slab (50 modes), deflection and strain at S2, S5 and midspan of route R4's side;
 traffic (``generate_traffic``): two- and three-axle trucks (0.6-1.3 x the paper's masses, and
@@ -312,7 +313,8 @@ def main() -> None:
     n = int(args[0]) if args else 200
     text = scenario_text(sys.argv)
     rows, fails, t_gen, t_run, counts = [], [], 0.0, 0.0, {}
-    remote = SeparateCluster(2) if "--scheduler" in sys.argv else contextlib.nullcontext()
+    workers = next((int(a.split("=", 1)[1]) for a in sys.argv if a.startswith("--workers=")), None)
+    remote = SeparateCluster(workers or 2) if "--scheduler" in sys.argv else contextlib.nullcontext()
     with tempfile.TemporaryDirectory() as tmp, remote as cluster:
         for k, road in enumerate("BCD"):
             root = Path(tmp) / road
@@ -339,13 +341,15 @@ def main() -> None:
             t_gen += time.perf_counter() - t0
             t0 = time.perf_counter()
             c = monitor(root / "events", scen, root / "r.sqlite",
-                        scheduler=cluster.address if cluster is not None else None)
+                        scheduler=cluster.address if cluster is not None else None, workers=workers)
             t_run += time.perf_counter() - t0
             counts = {key: counts.get(key, 0) + c[key] for key in c}
             with Store(root / "r.sqlite") as s:
                 rows += [dict(r) for r in s.rows("SELECT * FROM vehicles")]
                 fails += [dict(r) for r in s.rows("SELECT error FROM events WHERE status='failed'")]
-    mode = "separate scheduler + 2 worker processes" if cluster is not None else "local cluster"
+    n_w = workers or 2
+    mode = (f"separate scheduler + {n_w} worker processes" if cluster is not None
+            else f"local cluster, {workers or 'one per core'} worker(s)")
     print(f"{n} events generated in {t_gen:.0f} s; monitor ({mode}): {counts} in {t_run:.0f} s "
           f"= {60 * n / t_run:.1f} events/min on 2 cores")
     if fails:

@@ -27,6 +27,16 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
+def _scenario_file(path: Path) -> Path:
+    """Argument callback: a scenario that is not a file is refused before the library (and its
+    numerical imports) loads; the messages are the scenario reader's."""
+    if path.is_dir():
+        _fail(f"{path}: is a folder, not a scenario file")
+    if not path.is_file():
+        _fail(f"{path}: the scenario file does not exist")
+    return path
+
+
 def _input_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -40,7 +50,7 @@ def _input_errors(fn):
 @app.command()
 @_input_errors
 def simulate(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
+    scenario: Path = typer.Argument(..., callback=_scenario_file, help="scenario file (TOML)"),
     output: Path = typer.Option(..., "-o", "--output", help="CSV file to write: time plus one column per sensor"),
     noise: Optional[float] = typer.Option(None, "--noise", help="measurement noise level as a fraction of each channel's RMS (0.05 = 5 %); needs --seed"),
     seed: Optional[int] = typer.Option(None, "--seed", help="seed of the noise generator (>= 0)"),
@@ -89,7 +99,7 @@ def simulate(
 @app.command()
 @_input_errors
 def modes(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML); only its \\[bridge] is used"),
+    scenario: Path = typer.Argument(..., callback=_scenario_file, help="scenario file (TOML); only its \\[bridge] is used"),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="write the modes to this .npz modal file"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG file with the first mode shapes on the deck"),
 ) -> None:
@@ -209,7 +219,7 @@ def _run_identification(built, measured_values, settings, console, posterior=Non
 @app.command()
 @_input_errors
 def identify(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML) with an \\[identify] table"),
+    scenario: Path = typer.Argument(..., callback=_scenario_file, help="scenario file (TOML) with an \\[identify] table"),
     measured: Path = typer.Option(..., "--measured", help="measured responses (CSV: time plus one column per sensor)"),
     output: Path = typer.Option(..., "-o", "--output", help="result file (JSON)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG: measured vs reconstructed responses and convergence"),
@@ -276,7 +286,7 @@ def identify(
 @app.command()
 @_input_errors
 def calibrate(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML) with the known vehicle(s) and a \\[calibrate] table"),
+    scenario: Path = typer.Argument(..., callback=_scenario_file, help="scenario file (TOML) with the known vehicle(s) and a \\[calibrate] table"),
     output: Path = typer.Option(..., "-o", "--output", help="calibrated modal model (.npz, for \\[bridge] kind = \"modal\"); "
                                                          "next to it: the report (.json), the road profile "
                                                          "(_road.csv, with road = true) and the influence lines "
@@ -349,7 +359,7 @@ def calibrate(
 @app.command()
 @_input_errors
 def sensitivity(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
+    scenario: Path = typer.Argument(..., callback=_scenario_file, help="scenario file (TOML)"),
     output: Path = typer.Option(..., "-o", "--output", help="PNG with the responses, nominal and with each parameter raised"),
     step: float = typer.Option(0.10, "--step", help="relative change of each parameter (0.10 = +10 %)"),
 ) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
-from vbident.bridge import BeamBridge, ContinuousBeamBridge, ModalBridge, read_modal_npz
+from vbident.bridge import BeamBridge, ContinuousBeamBridge, read_modal_npz
 from vbident.errors import DataFileError, ScenarioError
 from vbident.road import (ISO_N0, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road, roughness_of_class,
                           with_features)
