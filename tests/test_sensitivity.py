@@ -47,14 +47,15 @@ def test_shapes_and_metadata(result):
 
 def test_nominal_equals_plain_simulation(result):
     plain = crossing_with().simulate(record_states=False).responses[0]
-    np.testing.assert_allclose(result.nominal, plain, rtol=1e-12, atol=0)
+    assert np.all(np.abs(result.nominal - plain) <= 1e-12 * np.abs(plain).max(axis=-1, keepdims=True))
 
 
 @pytest.mark.parametrize("p, name", list(enumerate(["mass", "stiffness", "damping"])))
 def test_perturbed_members_equal_single_simulations(result, p, name):
     raised = crossing_with(**{name: NOMINAL[name] * 1.10}).simulate(record_states=False).responses[0]
+    # equal to round-off relative to each channel's size (a batch sums the condensation's modal
+    # products once per geometry, a single simulation per member: the order of the sums differs)
     scale = np.abs(raised).max(axis=-1, keepdims=True)
-    np.testing.assert_allclose(result.perturbed[p], raised, rtol=1e-12, atol=0)
     assert np.all(np.abs(result.perturbed[p] - raised) <= 1e-12 * scale)
 
 
