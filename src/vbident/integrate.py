@@ -713,6 +713,7 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
             z[r] = u0[b, r]
             z[nv + r] = v0[b, r]
         p = np.empty(m)
+        pn = np.empty(m)
         xs = np.empty(m)
         vs = np.empty(m)
         xo = np.empty(m)
@@ -848,13 +849,18 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                 H[j, j] += 1.0
             _contact_forces(H, f0, active, F, work, piv, idx)
             # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p
+            # (wheel by wheel over contiguous mode rows, so that the inner loop runs over modes)
             for i in range(m):
-                acc = 0.0
-                for j in range(nc):
-                    acc -= Nc[gi, k, j, i] * F[j]
-                q[i] = xs[i] + b1[i] * acc
-                qd[i] = vs[i] + eh[i] * p[i] + d1[i] * acc
-                p[i] = acc
+                pn[i] = 0.0
+            for j in range(nc):
+                fj = F[j]
+                if fj != 0.0:
+                    for i in range(m):
+                        pn[i] -= Nc[gi, k, j, i] * fj
+            for i in range(m):
+                q[i] = xs[i] + b1[i] * pn[i]
+                qd[i] = vs[i] + eh[i] * p[i] + d1[i] * pn[i]
+                p[i] = pn[i]
             for r in range(n2):
                 acc = zs[r]
                 for j in range(nc):
