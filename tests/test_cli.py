@@ -1,4 +1,4 @@
-"""The ``vbident`` command line (DESIGN.md, "Commands"): outputs of ``simulate`` and ``demo``,
+"""The ``vbident`` command line (README.md, "Use"): outputs of ``simulate`` and ``demo``,
 ``--help`` everywhere, and bad input -> one message on stderr, exit code 2, never a traceback.
 
 Most tests run the typer app in-process with ``CliRunner`` (fast); a few run the installed
@@ -97,7 +97,7 @@ def test_noise_is_reproducible_and_has_the_requested_level(tmp_path, clean_csv):
     assert np.all(np.abs(diff).max(axis=0) > 0)
     rms = lambda v: np.sqrt(np.mean(v**2, axis=0))                  # noqa: E731
     ratio = rms(diff) / rms(clean[:, 1:])
-    # noise = 0.05 * RMS(clean) * N(0, 1) per sample (DESIGN.md). Over n = 901 samples the RMS
+    # noise = 0.05 * RMS(clean) * N(0, 1) per sample (docs/scenario.md). Over n = 901 samples the RMS
     # of N(0, 1) draws has a relative standard error of 1/sqrt(2n) = 2.4 %; +-15 % is > 6 sigma,
     # so the check holds for any seed yet catches a wrong scale (e.g. std instead of RMS of a
     # signal with a large static part, or a level taken as a percentage).

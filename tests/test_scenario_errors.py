@@ -1,5 +1,5 @@
 """Bad scenarios give one clear message per problem: the file, the key, the value and what is
-allowed (DESIGN.md, "Scenario file"; ``vbident.scenario`` docstring).
+allowed (docs/scenario.md; ``vbident.scenario`` docstring).
 
 Each test checks the text of the message, not only that something raised.
 """

@@ -163,7 +163,7 @@ class Calibration:
         self.unknowns = unknowns
         self.scales = [np.linalg.norm(r.measured, axis=1) for r in runs]
         self.evaluations = 0
-        self.band: float | None = None             # Hz: fit the low-passed records (continuation)
+        self._bands: dict = {}                     # cut-off (Hz) -> per run: filter, filtered record, norms
         # the road profiled out (variable projection): at every bridge, the MAP profile on the basis
         self.road = road
         if road is not None:
@@ -235,9 +235,10 @@ class Calibration:
         self.evaluations += len(self.runs)
         return simulate_runs(self.bridge_of(x), self.runs, self.sensors, self.gains(x))
 
-    def _residuals(self, x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray | None]:
+    def _residuals(self, x: np.ndarray, band: float | None = None) -> tuple[list[np.ndarray], np.ndarray | None]:
         """Normalised residuals (S, T) of every run and, with a road basis, the MAP profile for
-        this bridge (None without)."""
+        this bridge (None without); with ``band`` (Hz, a continuation stage) of the records
+        low-passed below it."""
         sims = self.simulate(x)
         z = None
         if self.road is not None:
@@ -255,38 +256,36 @@ class Calibration:
             dz = np.linalg.solve(H, rhs)
             z = zc + dz
             sims = [g[:, None] * (f + Gk @ dz) for f, Gk in zip(on_zc, self.road.G)]
-        if self.band is not None:                  # a continuation stage: both sides low-passed
+        if band is not None:                       # a continuation stage: both sides low-passed
             from scipy.signal import sosfiltfilt
-            filt = self._band_filters()
             return [(sosfiltfilt(sos, s, axis=-1) - m) / sc[:, None]
-                    for s, (sos, m, sc) in zip(sims, filt)], z
+                    for s, (sos, m, sc) in zip(sims, self._band_filters(band))], z
         return [(s - run.measured) / sc[:, None] for s, run, sc in zip(sims, self.runs, self.scales)], z
 
-    def _band_filters(self):
+    def _band_filters(self, band: float):
         """Per run: the 4th-order Butterworth low-pass at ``band`` (Hz), the filtered measured
         record and its per-channel norms (cached per band)."""
         from scipy.signal import butter, sosfiltfilt
-        key = ("band", self.band)
-        if key not in self.__dict__:
+        if band not in self._bands:
             out = []
             for run in self.runs:
                 fs = 1.0 / run.crossing.dt
-                if not 0 < self.band < fs / 2:
-                    raise ValueError(f"continuation: {self.band!r} Hz is not below run {run.name!r}'s Nyquist "
+                if not 0 < band < fs / 2:
+                    raise ValueError(f"continuation: {band!r} Hz is not below run {run.name!r}'s Nyquist "
                                      f"frequency ({fs / 2:g} Hz)")
-                sos = butter(4, self.band, fs=fs, output="sos")
+                sos = butter(4, band, fs=fs, output="sos")
                 m = sosfiltfilt(sos, run.measured, axis=-1)
                 out.append((sos, m, np.maximum(np.linalg.norm(m, axis=1), 1e-300)))
-            self.__dict__[key] = out
-        return self.__dict__[key]
+            self._bands[band] = out
+        return self._bands[band]
 
     def run_residuals(self, x: np.ndarray) -> list[np.ndarray]:
         """Normalised residuals (S, T) of every run (identify's: each channel by its measured norm);
         with a road basis, on the MAP profile for this bridge."""
         return self._residuals(x)[0]
 
-    def data_residuals(self, x: np.ndarray) -> np.ndarray:
-        runs, z = self._residuals(x)
+    def data_residuals(self, x: np.ndarray, band: float | None = None) -> np.ndarray:
+        runs, z = self._residuals(x, band)
         r = np.concatenate([r.ravel() for r in runs])
         if z is not None:                          # the profile's prior rows, s L z
             r = np.concatenate([r, np.sqrt(self._road_s2) * (self._L @ z)])
@@ -403,11 +402,7 @@ def calibrate(cal: Calibration, max_iterations: int = 100, continuation=None) ->
         raise ValueError("continuation: not with an estimated road (the road's basis is full-band)")
     start = x0
     for cut in cuts:
-        cal.band = float(cut)
-        try:
-            start = least_squares(cal.data_residuals, start, **kw).x
-        finally:
-            cal.band = None
+        start = least_squares(cal.data_residuals, start, args=(float(cut),), **kw).x
     first = least_squares(cal.data_residuals, start, **kw)
     r = cal.data_residuals(first.x)
     n, p = r.size, x0.size

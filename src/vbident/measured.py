@@ -1,6 +1,6 @@
 """Measured bridge responses (CSV): read, check and resample onto the simulation's time base.
 
-The layout is the one ``vbident simulate`` writes (see DESIGN.md, "Response files (CSV)"): a
+The layout is the one ``vbident simulate`` writes (docs/scenario.md, "Response files (CSV)"): a
 header ``time,<channel>,...``, then one row per sample; ``time`` in s from the scenario's
 t = 0, every channel in SI units (m, m/s^2, strain). Columns the caller does not ask for are
 allowed and ignored (they are not even parsed). Spaces after commas, a trailing newline, blank

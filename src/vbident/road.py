@@ -296,10 +296,7 @@ class RoadFeature:
                              f"{', '.join(repr(k) for k in FEATURE_KINDS)}")
         for name in ("x", "height", "length"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real):
-                raise ValueError(f"road {self.kind} field {name!r} is {v!r}; allowed: a finite "
-                                 f"number (m)")
-            if not np.isfinite(float(v)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(float(v)):
                 raise ValueError(f"road {self.kind} field {name!r} is {v!r}; allowed: a finite "
                                  f"number (m)")
             object.__setattr__(self, name, float(v))
@@ -396,20 +393,6 @@ def _describe(road) -> str:
     return repr(road)
 
 
-@dataclass(frozen=True)
-class _FeatureTabulated:
-    """A base road's tabulated form (or the base itself) plus the features, exactly."""
-
-    base: object
-    features: tuple
-
-    def elevation(self, x):
-        return _add_features(self.base.elevation(x), x, self.features, "elevation")
-
-    def slope(self, x):
-        return _add_features(self.base.slope(x), x, self.features, "slope")
-
-
 class FeatureRoad:
     """A base road with deterministic features added: ``r = r_base + sum_f r_f``.
 
@@ -450,11 +433,11 @@ class FeatureRoad:
         """Slope dr/dx at x: the base's plus every feature's."""
         return _add_features(self.base.slope(x), x, self.features, "slope")
 
-    def tabulated(self, lo: float, hi: float) -> _FeatureTabulated:
+    def tabulated(self, lo: float, hi: float) -> "FeatureRoad":
         """The road for the simulator over [lo, hi]: the base tabulated if it can be, plus the
         features exactly."""
         base = self.base.tabulated(lo, hi) if hasattr(self.base, "tabulated") else self.base
-        return _FeatureTabulated(base, self.features)
+        return FeatureRoad(base, self.features)
 
     @property
     def feature_bandwidth(self) -> float:

@@ -14,7 +14,6 @@ value out of range, a sensor or route off the deck, a file that cannot be read -
 from __future__ import annotations
 
 import dataclasses
-
 import difflib
 import math
 import tomllib
@@ -262,10 +261,7 @@ class VehicleSpec(BaseModel):
                         errors.append(f"{key}: must be a list of numbers (one per axle, front first), got {value!r}")
             if errors:
                 raise ValueError("; ".join(errors))
-        try:
-            spec, flat = resolve_model(model, given)
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
+        spec, flat = resolve_model(model, given)
         shown = list(family.scalars) + list(family.arrays) if family is not None else list(spec.parameters)
         allowed = set(spec.parameters)
         for key, value in flat.items():
@@ -275,16 +271,15 @@ class VehicleSpec(BaseModel):
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 errors.append(f"{key}: must be a number, got {value!r}")
         if not errors:
-            values = {k: float(v) for k, v in flat.items()}
-            errors.extend(p for p in spec.problems(values) if p.split(":", 1)[0] in values)
-            missing = dict.fromkeys(k.split("[")[0] for k, d in spec.parameters.items() if d is None and k not in flat)
+            # the given values and the defaults (the geometry rules run only when nothing is missing)
+            known = {k: float(flat[k]) if k in flat else d for k, d in spec.parameters.items()
+                     if k in flat or d is not None}
+            errors.extend(spec.problems(known))
+            missing = dict.fromkeys(k.split("[")[0] for k in spec.parameters if k not in known)
             axles = len(spec.wheels)
             errors.extend(f"{key}: missing (a {model!r} vehicle needs {key!r}"
                           + (f", one value per axle: {axles})" if family is not None and key in family.arrays else ")")
                           for key in missing)
-            if not errors:
-                full = {k: (values[k] if k in values else float(d)) for k, d in spec.parameters.items()}
-                errors.extend(spec.problems(full))
         if errors:
             raise ValueError("; ".join(errors))
         return data

@@ -145,8 +145,7 @@ class Crossing:
                                 for d in v.spec.dofs)
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
-        self._kink_cache: list = []
-        self._product_cache: list = []
+        self._derived: dict = {}
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -370,27 +369,26 @@ class Crossing:
             parameter_names=tuple((int(a), str(b)) for a, b in names), parameter_values=values_arr,
             substeps=substeps)
 
+    def _per_geometry(self, name: str, geo: ContactGeometry, key: tuple, compute):
+        """What depends only on a contact geometry and ``key`` (the step, ...), kept beside the
+        geometry cache (as many entries) so that an identification's repeated calls reuse it."""
+        cache = self._derived.setdefault(name, [])
+        for g, k, value in cache:
+            if g is geo and k == key:
+                return value
+        value = compute()
+        self._derived[name] = ([(geo, key, value)] + cache)[:GEOMETRY_CACHE]
+        return value
+
     def _kinks(self, geo: ContactGeometry, h: float, e: np.ndarray):
-        """:func:`vbident.integrate.kink_corrections` of a contact geometry: they depend on the
-        geometry and the step only, so an identification's repeated calls reuse them (kept
-        beside the geometry cache, as many entries)."""
-        for entry in self._kink_cache:
-            if entry[0] is geo and entry[1] == h:
-                return entry[2]
-        kinks = integrate.kink_corrections(self.omega, self.zeta, h, e, geo.x, geo.V, geo.dN,
-                                           self.bridge.x_start, self.bridge.x_end)
-        self._kink_cache = ([(geo, h, kinks)] + self._kink_cache)[:GEOMETRY_CACHE]
-        return kinks
+        """:func:`vbident.integrate.kink_corrections` of a contact geometry and step."""
+        return self._per_geometry("kinks", geo, (h,), lambda: integrate.kink_corrections(
+            self.omega, self.zeta, h, e, geo.x, geo.V, geo.dN, self.bridge.x_start, self.bridge.x_end))
 
     def _products(self, geo: ContactGeometry, h: float, cb: np.ndarray, dampers: bool):
-        """:func:`vbident.integrate.contact_products` of a contact geometry and step (they depend
-        on nothing else: kept beside the geometry cache, as many entries)."""
-        for entry in self._product_cache:
-            if entry[0] is geo and entry[1] == h and entry[2] == dampers:
-                return entry[3]
-        products = integrate.contact_products(geo.N, geo.dN, cb[9], cb[10], dampers)
-        self._product_cache = ([(geo, h, dampers, products)] + self._product_cache)[:GEOMETRY_CACHE]
-        return products
+        """:func:`vbident.integrate.contact_products` of a contact geometry and step."""
+        return self._per_geometry("products", geo, (h, dampers), lambda: integrate.contact_products(
+            geo.N, geo.dN, cb[9], cb[10], dampers))
 
     def geometry(self) -> ContactGeometry:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""

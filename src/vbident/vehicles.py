@@ -292,8 +292,21 @@ def indexed(name: str, i: int) -> str:
     return f"{name}[{i}]"
 
 
-def _axle_values(p: dict[str, np.ndarray], name: str, n: int, first: int = 1) -> list[np.ndarray]:
-    return [p[indexed(name, i)] for i in range(first, first + n)]
+def _axle_names(name: str, n: int) -> tuple[str, ...]:
+    """``name[1]`` ... ``name[n]``: the scalar parameters of a per-axle array."""
+    return tuple(indexed(name, i) for i in range(1, n + 1))
+
+
+def _axle_values(p: dict, name: str, n: int) -> list:
+    """The values of axles 1..n of a per-axle array ``name``."""
+    return [p[k] for k in _axle_names(name, n)]
+
+
+def _tractor_axle_positions(o1, o2, p1, p2) -> list:
+    """Every axle's distance behind the tractor's front axle, from the axle offsets of each body
+    (``o1``, ``o2``, rearwards from its centre of mass) and the pin distances ``p1`` (tractor
+    centre of mass to the pin) and ``p2`` (pin to the trailer's centre of mass)."""
+    return [o - o1[0] for o in o1] + [p1 + p2 + o - o1[0] for o in o2]
 
 
 def _rigid_truck(p: dict[str, np.ndarray], n: int) -> VehicleMatrices:
@@ -306,12 +319,11 @@ def _rigid_truck(p: dict[str, np.ndarray], n: int) -> VehicleMatrices:
     a = _Assembly(B, 2 + n)
     a.mass(0, p["body_mass"])
     a.mass(1, p["pitch_inertia"], translational=False)
-    off = _axle_values(p, "axle_offsets", n)
+    off, mass, ks, cs, kt, ct = (_axle_values(p, name, n) for name in ("axle_offsets",) + PER_AXLE)
     for i in range(n):
-        j = indexed
-        a.mass(2 + i, p[j("axle_masses", i + 1)])
-        a.link(a.body_point(-off[i]) - a.unit(2 + i), p[j("k_susp", i + 1)], p[j("c_susp", i + 1)])
-        a.wheel(2 + i, p[j("k_tyre", i + 1)], p[j("c_tyre", i + 1)], off[0] - off[i], 0.0)
+        a.mass(2 + i, mass[i])
+        a.link(a.body_point(-off[i]) - a.unit(2 + i), ks[i], cs[i])
+        a.wheel(2 + i, kt[i], ct[i], off[0] - off[i], 0.0)
     a.pitch_load[:, 1] = -p["body_mass"] * p["cg_height"]
     return a.done()
 
@@ -341,16 +353,17 @@ def _tractor_semitrailer(p: dict[str, np.ndarray], n1: int, n2: int) -> VehicleM
     o1 = _axle_values(p, "axle_offsets_tractor", n1)
     o2 = _axle_values(p, "axle_offsets_trailer", n2)
     p1, p2 = p["tractor_to_pin"], p["trailer_to_pin"]
-    behind_front = [o - o1[0] for o in o1] + [p1 + p2 + o - o1[0] for o in o2]   # d_i behind axle 1
+    behind_front = _tractor_axle_positions(o1, o2, p1, p2)
+    mass, ks, cs, kt, ct = (_axle_values(p, name, n) for name in PER_AXLE)
     for i in range(n):
         body = np.zeros((B, 4 + n))
         if i < n1:
             body[:, 0], body[:, 1] = 1.0, o1[i]
         else:
             body[:, 2], body[:, 3] = 1.0, o2[i - n1]
-        a.mass(4 + i, p[indexed("axle_masses", i + 1)])
-        a.link(body - a.unit(4 + i), p[indexed("k_susp", i + 1)], p[indexed("c_susp", i + 1)])
-        a.wheel(4 + i, p[indexed("k_tyre", i + 1)], p[indexed("c_tyre", i + 1)], -behind_front[i], 0.0)
+        a.mass(4 + i, mass[i])
+        a.link(body - a.unit(4 + i), ks[i], cs[i])
+        a.wheel(4 + i, kt[i], ct[i], -behind_front[i], 0.0)
     h = p["cg_height"]
     a.pitch_load[:, 1] = -p["tractor_mass"] * h
     a.pitch_load[:, 3] = -p["trailer_mass"] * h
@@ -373,14 +386,13 @@ def _increasing(name: str, values: list[float]) -> list[str]:
 
 def _rigid_truck_check(n: int):
     def check(p: dict[str, float]) -> list[str]:
-        return _increasing("axle_offsets", [p[indexed("axle_offsets", i)] for i in range(1, n + 1)])
+        return _increasing("axle_offsets", _axle_values(p, "axle_offsets", n))
     return check
 
 
 def _tractor_check(n1: int, n2: int):
     def check(p: dict[str, float]) -> list[str]:
-        o1 = [p[indexed("axle_offsets_tractor", i)] for i in range(1, n1 + 1)]
-        o2 = [p[indexed("axle_offsets_trailer", i)] for i in range(1, n2 + 1)]
+        o1, o2 = _axle_values(p, "axle_offsets_tractor", n1), _axle_values(p, "axle_offsets_trailer", n2)
         out = _increasing("axle_offsets_tractor", o1) + _increasing("axle_offsets_trailer", o2)
         first_trailer = p["tractor_to_pin"] + p["trailer_to_pin"] + o2[0]
         if not out and first_trailer <= o1[-1]:
@@ -395,7 +407,7 @@ def _rigid_spacings(n: int):
     """Axle positions from detected spacings, the centre of mass at the same fraction of the
     front-to-rear axle distance as in the template."""
     def apply(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
-        off = [params[indexed("axle_offsets", i)] for i in range(1, n + 1)]
+        off = _axle_values(params, "axle_offsets", n)
         d = np.concatenate([[0.0], np.cumsum(spacings)])
         frac = -off[0] / (off[-1] - off[0])
         out = dict(params)
@@ -410,10 +422,10 @@ def _tractor_spacings(n1: int, n2: int):
     centre of mass and the pin scaled with the tractor's axle group (front to last tractor axle),
     the trailer's centre of mass at the same fraction from the pin to its axle group's centre."""
     def apply(params: dict[str, float], spacings: list[float]) -> dict[str, float]:
-        o1 = [params[indexed("axle_offsets_tractor", i)] for i in range(1, n1 + 1)]
-        o2 = [params[indexed("axle_offsets_trailer", i)] for i in range(1, n2 + 1)]
+        o1 = _axle_values(params, "axle_offsets_tractor", n1)
+        o2 = _axle_values(params, "axle_offsets_trailer", n2)
         p1, p2 = params["tractor_to_pin"], params["trailer_to_pin"]
-        old = np.array([o - o1[0] for o in o1] + [p1 + p2 + o - o1[0] for o in o2])
+        old = np.array(_tractor_axle_positions(o1, o2, p1, p2))
         new = np.concatenate([[0.0], np.cumsum(spacings)])
         c1, pin = -o1[0], p1 - o1[0]                                    # behind the front axle
         scale = new[n1 - 1] / old[n1 - 1] if n1 > 1 else 1.0
@@ -532,12 +544,12 @@ def _layout_parameters(family: "VehicleFamily", shape: tuple[int, ...]) -> dict[
     use = _flatten(family.defaults) if shape == default_shape else {}
     out: dict[str, float | None] = {k: use.get(k, v) for k, v in family.scalars.items()}
     for g, n in zip(family.geometry, shape):
-        out.update((indexed(g, i), use.get(indexed(g, i))) for i in range(1, n + 1))
+        out.update((k, use.get(k)) for k in _axle_names(g, n))
     for name in family.arrays:
         if name in family.geometry:
             continue
         zero = 0.0 if name in family.damping_arrays else None
-        out.update((indexed(name, i), use.get(indexed(name, i), zero)) for i in range(1, sum(shape) + 1))
+        out.update((k, use.get(k, zero)) for k in _axle_names(name, sum(shape)))
     return out
 
 
@@ -553,9 +565,9 @@ def _build_rigid(family: "VehicleFamily", shape: tuple[int, ...]) -> VehicleMode
         wheels=tuple(f"axle_{i}" for i in range(1, n + 1)),
         assemble=lambda p: _rigid_truck(p, n),
         description=f"{family.description} ({n} axles, {n + 2} DOF)",
-        signed=frozenset(indexed("axle_offsets", i) for i in range(1, n + 1)),
+        signed=frozenset(_axle_names("axle_offsets", n)),
         check=_rigid_truck_check(n), with_axle_spacings=_rigid_spacings(n), family=family.name,
-        masses=("body_mass",) + tuple(indexed("axle_masses", i) for i in range(1, n + 1)))
+        masses=("body_mass",) + _axle_names("axle_masses", n))
 
 
 def _build_tractor(family: "VehicleFamily", shape: tuple[int, ...]) -> VehicleModel:
@@ -572,10 +584,9 @@ def _build_tractor(family: "VehicleFamily", shape: tuple[int, ...]) -> VehicleMo
         wheels=tuple(f"axle_{i}" for i in range(1, n + 1)),
         assemble=lambda p: _tractor_semitrailer(p, n1, n2),
         description=f"{family.description} ({n1} + {n2} axles, {n + 3} DOF)",
-        signed=frozenset([indexed("axle_offsets_tractor", i) for i in range(1, n1 + 1)]
-                         + [indexed("axle_offsets_trailer", i) for i in range(1, n2 + 1)]),
+        signed=frozenset(_axle_names("axle_offsets_tractor", n1) + _axle_names("axle_offsets_trailer", n2)),
         check=_tractor_check(n1, n2), with_axle_spacings=_tractor_spacings(n1, n2), family=family.name,
-        masses=("tractor_mass", "trailer_mass") + tuple(indexed("axle_masses", i) for i in range(1, n + 1)))
+        masses=("tractor_mass", "trailer_mass") + _axle_names("axle_masses", n))
 
 
 # A 32 t four-axle rigid tipper: twin steer axles 1.9 m apart, a drive tandem 1.35 m apart, 5.9 m

@@ -340,15 +340,7 @@ class ContinuousBeamBridge(LineBeam):
                              f"e.g. (20.0,) for one span; got {sp!r}")
         if len(sp) == 0:
             raise ValueError("spans must be a non-empty sequence of span lengths > 0 (m), got an empty one")
-        spans = []
-        for i, v in enumerate(sp):
-            try:
-                f = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"spans[{i}] must be a finite length > 0 (m), got {v!r}") from None
-            if not (np.isfinite(f) and f > 0):
-                raise ValueError(f"spans[{i}] must be a finite length > 0 (m), got {v!r}")
-            spans.append(f)
+        spans = [_positive(f"spans[{i}]", v) for i, v in enumerate(sp)]
         object.__setattr__(self, "spans", tuple(spans))
         for name in ("youngs_modulus", "second_moment", "mass_per_length"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))

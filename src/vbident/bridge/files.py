@@ -1,4 +1,4 @@
-"""Modal files: the ``.npz`` layout of DESIGN.md, a CSV layout, and ANSYS MAPDL modal results.
+"""Modal files: the ``.npz`` layout of docs/scenario.md, a CSV layout, and ANSYS MAPDL modal results.
 
 * :func:`read_modal_npz` / :func:`write_modal_npz`: the ``.npz`` file below (SI).
 * :func:`read_modal_csv` / :func:`write_modal_csv`: ``nodes.csv``, ``modes.csv``, ``shapes.csv``

@@ -111,7 +111,7 @@ def rayleigh_damping(omega, ratio, modes=(1, 2)) -> tuple[np.ndarray, float, flo
 
 @dataclass(frozen=True, eq=False)
 class ModalBridge:
-    """A bridge given by its modes on deck nodes (the ``.npz`` modal file of DESIGN.md).
+    """A bridge given by its modes on deck nodes (the ``.npz`` modal file of docs/scenario.md).
 
     Attributes
     ----------

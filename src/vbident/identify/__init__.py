@@ -103,7 +103,7 @@ class IdentificationResult:
         raise KeyError((vehicle, name))
 
     def to_dict(self) -> dict:
-        """The JSON layout of DESIGN.md, extended."""
+        """The result file's JSON layout (docs/identification.md, "Result (JSON)")."""
         params = []
         for p in self.parameters:
             d = {"vehicle": p.vehicle, "name": p.name, "value": p.value, "lower": p.lower, "upper": p.upper,

@@ -47,8 +47,7 @@ def draw_truck(model: str, rng: np.random.Generator, scale: float, spread: float
         return params
     if spec.family is not None:
         spacings = vehicle_axles(veh)[0] * rng.uniform(1 - spread, 1 + spread, len(spec.wheels) - 1)
-        geometry = spec.with_axle_spacings(v, list(spacings))
-        params.update((k, x) for k, x in geometry.items() if "offsets" in k or k.endswith("_to_pin"))
+        params = {**spec.with_axle_spacings(v, list(spacings)), **params}     # the geometry, the masses scaled
         for k in v:
             if k.split("[")[0] in PER_AXLE[1:]:
                 params[k] = v[k] * rng.uniform(1 - 1.5 * spread, 1 + 1.5 * spread)
