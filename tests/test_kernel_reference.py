@@ -250,3 +250,26 @@ def test_reference_active_set_solves_the_complementarity_problem(monkeypatch):
     assert F.min() >= 0.0
     np.testing.assert_allclose(F[in_contact], law[in_contact], rtol=1e-12, atol=1e-12)
     assert np.all(F[~in_contact] == 0.0) and np.all(trial[~in_contact] <= 1e-12)
+
+
+@pytest.mark.parametrize("model", ["sdof", "two_axle_3d", "tractor_semitrailer"])
+def test_condensed_static_equilibrium_equals_the_whole_system(model):
+    """The bridge condensed out of the static equilibrium (an nv x nv solve per member) gives the
+    same state and forces as the (m + nv) x (m + nv) system, for several wheels, a rough road
+    under them and an inertial pitch load."""
+    from vbident.interaction import stack_vehicles, static_equilibrium, static_equilibrium_full
+    from vbident.vehicles import resolve_model
+
+    spec, params = resolve_model(model, {"mass": 20000.0, "stiffness": 2e6, "damping": 0.0} if model == "sdof" else {})
+    full = {n: np.full(3, float(params.get(n, d))) for n, d in spec.parameters.items()}
+    veh = stack_vehicles([spec.assemble(full)])
+    B, nc, nv = veh.A.shape
+    rng = np.random.default_rng(4)
+    m = 12
+    omega = np.linspace(20.0, 900.0, m)
+    N0 = rng.normal(size=(B, nc, m)) * 0.3
+    r0 = rng.normal(size=(B, nc)) * 2e-3
+    load0 = rng.normal(size=(B, nv)) * 100.0
+    got, want = static_equilibrium(omega, veh, N0, r0, load0), static_equilibrium_full(omega, veh, N0, r0, load0)
+    for a, b in zip(got, want):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())

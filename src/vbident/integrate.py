@@ -696,15 +696,33 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
     tzo = 2.0 * zeta * omega
     om2 = omega * omega
     pw = 1.0 - e * om2                              # 0 on quasi-static modes, else 1
-    any_acc = False
-    any_disp = False
+    # sensor rows on the state (q, q', p): displacement and strain read xi = q + e p, accelerometers
+    # Eq. 8, 21 at the output time, xi'' = pw p - 2 zeta omega q' - omega^2 q (pw = 0 on the
+    # quasi-static modes, whose forced part has no acceleration)
+    Sq = np.empty((S, m))
+    Sqd = np.empty((S, m))
+    Sp = np.empty((S, m))
     for s in range(S):
-        if is_acc[s]:
-            any_acc = True
-        else:
-            any_disp = True
+        for i in range(m):
+            if is_acc[s]:
+                Sq[s, i] = -om2[i] * Ps[s, i]
+                Sqd[s, i] = -tzo[i] * Ps[s, i]
+                Sp[s, i] = pw[i] * Ps[s, i]
+            else:
+                Sq[s, i] = Ps[s, i]
+                Sqd[s, i] = 0.0
+                Sp[s, i] = e[i] * Ps[s, i]
     for b in prange(B):
         gi = gidx[b]
+        # this member's rows (views: no copy, and the inner loops index fewer dimensions)
+        Phib, G0b, G1b, Wb, W0b, Ggb = Phi[b], G0[b], G1[b], W[b], W0[b], Gg[b]
+        Zub, Zvb, Minvb, Cb, Kb, gb, plb = Zu[b], Zv[b], Minv[b], C[b], K[b], g[b], pl[b]
+        Ab, ktb, ctb = A[b], kt[b], ct[b]
+        kinks = np.zeros(n_int + 1, dtype=np.bool_)     # the steps where a wheel enters or leaves
+        for j in range(nc):
+            for w_ in range(2):
+                if ev_step[gi, j, w_] >= 0:
+                    kinks[ev_step[gi, j, w_]] = True
         q = xi0[b].copy()
         qd = xid0[b].copy()
         z = np.empty(n2)
@@ -716,8 +734,6 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
         pn = np.empty(m)
         xs = np.empty(m)
         vs = np.empty(m)
-        xo = np.empty(m)
-        xao = np.empty(m)
         fn = np.empty(nv)
         f1 = np.empty(nv)
         f0 = np.empty(nc)
@@ -728,6 +744,7 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
         active = np.ones(nc, dtype=np.bool_)
         idx = np.empty(nc, dtype=np.int64)
         tmp = np.empty(nv)
+        sums = np.zeros(3)
         for j in range(nc):
             F[j] = F0init[b, j]
         for i in range(m):                          # p_0 = -N_0^T F_0
@@ -735,86 +752,88 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
             for j in range(nc):
                 acc -= Nc[gi, 0, j, i] * F[j]
             p[i] = acc
+        countdown = 0
+        o = 0
         for n in range(n_int + 1):
-            if n % out_every == 0:
-                o = n // out_every
-                # displacement xi = q + e p; Eq. 8, 21 at the output time:
-                # xi'' = p - 2 zeta omega xi' - omega^2 xi (free part only on quasi-static modes)
-                if any_disp:
-                    for i in range(m):
-                        xo[i] = q[i] + e[i] * p[i]
-                if any_acc:
-                    for i in range(m):
-                        xao[i] = pw[i] * p[i] - tzo[i] * qd[i] - om2[i] * q[i]
-                _write_outputs(resp, forces, b, o, Ps, is_acc, xo, xao, F)
+            if countdown == 0:
+                countdown = out_every
+                for s in range(S):
+                    acc = 0.0
+                    if is_acc[s]:
+                        for i in range(m):
+                            acc += Sq[s, i] * q[i] + Sqd[s, i] * qd[i] + Sp[s, i] * p[i]
+                    else:
+                        for i in range(m):
+                            acc += Sq[s, i] * q[i] + Sp[s, i] * p[i]
+                    resp[b, s, o] = acc
+                for j in range(nc):
+                    forces[b, j, o] = F[j]
                 if record_states:
                     # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
                     for r in range(nv):
-                        acc = g[b, r] + pl[b, r] * axd[gi, n, r]
+                        acc = gb[r] + plb[r] * axd[gi, n, r]
                         for j in range(nc):
-                            acc += A[b, j, r] * F[j]
+                            acc += Ab[j, r] * F[j]
                         for c in range(nv):
-                            acc -= C[b, r, c] * z[nv + c] + K[b, r, c] * z[c]
+                            acc -= Cb[r, c] * z[nv + c] + Kb[r, c] * z[c]
                         tmp[r] = acc
                     for r in range(nv):
                         acc = 0.0
                         for c in range(nv):
-                            acc += Minv[b, r, c] * tmp[c]
+                            acc += Minvb[r, c] * tmp[c]
                         ustore[b, r, o] = z[r]
                         astore[b, r, o] = acc
+                o += 1
+            countdown -= 1
             if n == n_int:
                 break
             k = n + 1
-            # ---- bridge, force-free part: xi* = a11 q + a12 q' + b0 p_n, xi'* likewise
-            for i in range(m):
-                xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
-                vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
-            # ---- a wheel entering or leaving the bridge inside this step (kink_corrections)
-            for j in range(nc):
-                for w_ in range(2):
-                    if ev_step[gi, j, w_] == n:
-                        for i in range(m):
-                            xs[i] += ev_kx[gi, j, w_, i] * F[j]
-                            vs[i] += ev_kv[gi, j, w_, i] * F[j]
+            # ---- bridge, force-free part (computed at the end of the previous step, fused with
+            # its update): xi* = a11 q + a12 q' + b0 p_n, xi'* = a21 q + a22 q' + (d0 - e / h) p_n,
+            # and wheel 0's modal sums N xi*, N xi'*, N' xi* at t_{n+1}
+            Nk, dNk, Vk, rk, rdk = Nc[gi, k], dNc[gi, k], Vc[gi, k], rc[gi, k], rdc[gi, k]
+            if n == 0 or kinks[n]:
+                if n == 0:
+                    for i in range(m):
+                        xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
+                        vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
+                # a wheel entering or leaving the bridge inside this step (kink_corrections)
+                for j in range(nc):
+                    for w_ in range(2):
+                        if ev_step[gi, j, w_] == n:
+                            for i in range(m):
+                                xs[i] += ev_kx[gi, j, w_, i] * F[j]
+                                vs[i] += ev_kv[gi, j, w_, i] * F[j]
+                _wheel_sums(Nk[0], dNk[0], xs, vs, ctb[0] != 0.0, sums)
             # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
             #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})]
             for r in range(n2):
-                acc = Gg[b, r]
+                acc = Ggb[r]
                 for c in range(n2):
-                    acc += Phi[b, r, c] * z[c]
+                    acc += Phib[r, c] * z[c]
                 for j in range(nc):
-                    acc += W0[b, r, j] * F[j]
+                    acc += W0b[r, j] * F[j]
                 zs[r] = acc
             if accelerating:
                 for r in range(nv):
-                    fn[r] = pl[b, r] * axd[gi, n, r]
-                    f1[r] = pl[b, r] * axd[gi, k, r]
+                    fn[r] = plb[r] * axd[gi, n, r]
+                    f1[r] = plb[r] * axd[gi, k, r]
                 for r in range(n2):
                     acc = 0.0
                     for c in range(nv):
-                        acc += G0[b, r, c] * fn[c] + G1[b, r, c] * f1[c]
+                        acc += G0b[r, c] * fn[c] + G1b[r, c] * f1[c]
                     zs[r] += acc
             # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
             for j in range(nc):
                 au = 0.0
                 av = 0.0
                 for r in range(nv):
-                    au += A[b, j, r] * zs[r]
-                    av += A[b, j, r] * zs[nv + r]
-                nx = 0.0
-                nvv = 0.0
-                dnx = 0.0
-                if ct[b, j] != 0.0:
-                    for i in range(m):
-                        nji = Nc[gi, k, j, i]
-                        nx += nji * xs[i]
-                        nvv += nji * vs[i]
-                        dnx += dNc[gi, k, j, i] * xs[i]
-                else:
-                    for i in range(m):
-                        nx += Nc[gi, k, j, i] * xs[i]
-                f0[j] = (-kt[b, j] * (au - nx - rc[gi, k, j])
-                         - ct[b, j] * (av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j]))
+                    au += Ab[j, r] * zs[r]
+                    av += Ab[j, r] * zs[nv + r]
+                if j > 0:
+                    _wheel_sums(Nk[j], dNk[j], xs, vs, ctb[j] != 0.0, sums)
+                f0[j] = (-ktb[j] * (au - sums[0] - rk[j])
+                         - ctb[j] * (av - sums[1] - Vk[j] * sums[2] - rdk[j]))
             # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
             # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
             # the damper terms only where a tyre has a damper -- the paper's trucks have none)
@@ -826,43 +845,101 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                     e4 = 0.0
                     if pre:
                         e1 = E1[gi, k, j, l]
-                        if ct[b, j] != 0.0 or ct[b, l] != 0.0:
+                        if ctb[j] != 0.0 or ctb[l] != 0.0:
                             e2 = E2[gi, k, j, l]
                             e3 = E3[gi, k, j, l]
                             e4 = E3[gi, k, l, j]
-                    elif ct[b, j] != 0.0 or ct[b, l] != 0.0:
+                    elif ctb[j] != 0.0 or ctb[l] != 0.0:
                         for i in range(m):
-                            nj = Nc[gi, k, j, i]
-                            nl = Nc[gi, k, l, i]
+                            nj = Nk[j, i]
+                            nl = Nk[l, i]
                             e1 += nj * B1[i] * nl
                             e2 += nj * D1[i] * nl
-                            e3 += dNc[gi, k, j, i] * B1[i] * nl
-                            e4 += dNc[gi, k, l, i] * B1[i] * nj
+                            e3 += dNk[j, i] * B1[i] * nl
+                            e4 += dNk[l, i] * B1[i] * nj
                     else:
                         for i in range(m):
-                            e1 += Nc[gi, k, j, i] * B1[i] * Nc[gi, k, l, i]
-                    H[j, l] = (kt[b, j] * (Zu[b, j, l] + e1)
-                               + ct[b, j] * (Zv[b, j, l] + e2 + Vc[gi, k, j] * e3))
+                            e1 += Nk[j, i] * B1[i] * Nk[l, i]
+                    H[j, l] = (ktb[j] * (Zub[j, l] + e1)
+                               + ctb[j] * (Zvb[j, l] + e2 + Vk[j] * e3))
                     if l != j:
-                        H[l, j] = (kt[b, l] * (Zu[b, l, j] + e1)
-                                   + ct[b, l] * (Zv[b, l, j] + e2 + Vc[gi, k, l] * e4))
+                        H[l, j] = (ktb[l] * (Zub[l, j] + e1)
+                                   + ctb[l] * (Zvb[l, j] + e2 + Vk[l] * e4))
                 H[j, j] += 1.0
-            _contact_forces(H, f0, active, F, work, piv, idx)
-            # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p
-            # (wheel by wheel over contiguous mode rows, so that the inner loop runs over modes)
+            if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
+                F[0] = max(f0[0] / H[0, 0], 0.0)
+            else:
+                _contact_forces(H, f0, active, F, work, piv, idx)
+            # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
+            # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
+            # (the other wheels' forces first, wheel by wheel over contiguous mode rows)
             for i in range(m):
                 pn[i] = 0.0
-            for j in range(nc):
+            for j in range(1, nc):
                 fj = F[j]
                 if fj != 0.0:
                     for i in range(m):
-                        pn[i] -= Nc[gi, k, j, i] * fj
-            for i in range(m):
-                q[i] = xs[i] + b1[i] * pn[i]
-                qd[i] = vs[i] + eh[i] * p[i] + d1[i] * pn[i]
-                p[i] = pn[i]
+                        pn[i] -= Nk[j, i] * fj
+            f_ = F[0]
+            kn = k + 1 if k < n_int else k
+            Nn = Nc[gi, kn, 0]
+            dNn = dNc[gi, kn, 0]
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            if ctb[0] != 0.0:
+                for i in range(m):
+                    pi = pn[i] - Nk[0, i] * f_
+                    qi = xs[i] + b1[i] * pi
+                    qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
+                    q[i] = qi
+                    qd[i] = qdi
+                    p[i] = pi
+                    x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
+                    v_ = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
+                    xs[i] = x_
+                    vs[i] = v_
+                    nn = Nn[i]
+                    s0 += nn * x_
+                    s1 += nn * v_
+                    s2 += dNn[i] * x_
+            else:
+                for i in range(m):
+                    pi = pn[i] - Nk[0, i] * f_
+                    qi = xs[i] + b1[i] * pi
+                    qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
+                    q[i] = qi
+                    qd[i] = qdi
+                    p[i] = pi
+                    x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
+                    xs[i] = x_
+                    vs[i] = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
+                    s0 += Nn[i] * x_
+            sums[0] = s0
+            sums[1] = s1
+            sums[2] = s2
             for r in range(n2):
                 acc = zs[r]
                 for j in range(nc):
-                    acc += W[b, r, j] * F[j]
+                    acc += Wb[r, j] * F[j]
                 z[r] = acc
+
+
+@njit(cache=True, inline="always")
+def _wheel_sums(N, dN, xs, vs, damped, sums):
+    """A wheel's modal sums from its shape row N and slope row dN at a step:
+    sums = (N xi*, N xi'*, N' xi*) (the last two only for a tyre with a damper, else 0)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    if damped:
+        for i in range(xs.shape[0]):
+            s0 += N[i] * xs[i]
+            s1 += N[i] * vs[i]
+            s2 += dN[i] * xs[i]
+    else:
+        for i in range(xs.shape[0]):
+            s0 += N[i] * xs[i]
+    sums[0] = s0
+    sums[1] = s1
+    sums[2] = s2

@@ -186,7 +186,33 @@ def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, 
 
     N0 (B, nc, m), r0 (B, nc); ``load0`` (B, nv) an extra vehicle load added to g (the inertial
     pitch load at t = 0). Returns xi (B, m), u (B, nv), F (B, nc).
+
+    With every omega > 0 the bridge is condensed out (xi = -Omega^-2 N^T F): with
+    Q = N Omega^-2 N^T and R = (I + k Q)^-1 k the wheels' forces are F = -R (A u - r) and
+
+        (K_v + A^T R A) u = g + A^T R r,
+
+    an nv x nv system per member instead of (m + nv) x (m + nv) -- the same equilibrium.
     """
+    B, nc, m = N0.shape
+    nv = veh.M.shape[1]
+    if np.all(omega > 0):
+        gravity = veh.gravity + (0.0 if load0 is None else load0)
+        Nw = N0 / omega**2                                          # N Omega^-2 (B, nc, m)
+        Q = Nw @ np.swapaxes(N0, 1, 2)
+        R = np.linalg.solve(np.eye(nc) + veh.k[:, :, None] * Q, np.broadcast_to(
+            np.eye(nc), (B, nc, nc)) * veh.k[:, None, :])
+        At = np.swapaxes(veh.A, 1, 2)
+        u = np.linalg.solve(veh.K + At @ R @ veh.A, (gravity[:, :, None] + At @ (R @ r0[:, :, None])))[..., 0]
+        F = -(R @ (veh.A @ u[:, :, None] - r0[:, :, None]))[..., 0]
+        xi = -(np.swapaxes(Nw, 1, 2) @ F[:, :, None])[..., 0]
+        return xi, u, F
+    return static_equilibrium_full(omega, veh, N0, r0, load0)
+
+
+def static_equilibrium_full(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, r0: np.ndarray,
+                            load0: np.ndarray | None = None):
+    """:func:`static_equilibrium` by the whole (m + nv) x (m + nv) system (any omega >= 0)."""
     B, nc, m = N0.shape
     nv = veh.M.shape[1]
     kN = veh.k[:, :, None] * N0                                     # (B, nc, m)
