@@ -48,7 +48,7 @@ BETA = 0.25
 GAMMA = 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
     """Solve H[a, a] F[a] = rhs[a] on the active set a by Gaussian elimination with partial
     pivoting (n_c is a handful); F is zero outside the active set. ``work``, ``piv_rhs`` and
@@ -95,7 +95,7 @@ def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
         F[idx[r]] = piv_rhs[r]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _write_outputs(resp, forces, b, o, Ps, is_acc, disp, accel, F):
     """Output sample o of member b: each sensor's shape row times the modal displacements
     (displacement and strain sensors) or accelerations (accelerometers); the contact forces."""
@@ -112,7 +112,7 @@ def _write_outputs(resp, forces, b, o, Ps, is_acc, disp, accel, F):
         forces[b, j, o] = F[j]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _contact_forces(H, f0, active, F, work, piv, idx):
     """The contact forces of one implicit step, H F = f0 with lift-off (Eq. 18, F >= 0), by an
     active set: every wheel starts in contact; wheels whose force comes out tensile are released
@@ -145,6 +145,34 @@ def _contact_forces(H, f0, active, F, work, piv, idx):
     for j in range(nc):
         if F[j] < 0.0:
             F[j] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _all_in_contact(H, f0, F, work, rhs):
+    """The contact forces with every wheel on the road, H F = f0 by Gaussian elimination
+    without pivoting (H = I + k Z + c Z' is dominated by its diagonal at any physical step);
+    True when every force comes out compressive (F >= 0), which is then also the answer of
+    :func:`_contact_forces`' active set, else False (F is then to be recomputed by it)."""
+    n = H.shape[0]
+    for r in range(n):
+        rhs[r] = f0[r]
+        for c in range(n):
+            work[r, c] = H[r, c]
+    for col in range(n):
+        for r in range(col + 1, n):
+            f = work[r, col] / work[col, col]
+            for c in range(col + 1, n):
+                work[r, c] -= f * work[col, c]
+            rhs[r] -= f * rhs[col]
+    for r in range(n - 1, -1, -1):
+        acc = rhs[r]
+        for c in range(r + 1, n):
+            acc -= work[r, c] * F[c]
+        F[r] = acc / work[r, r]
+    for r in range(n):
+        if not F[r] >= 0.0:                         # tensile, or NaN from a vanishing pivot
+            return False
+    return True
 
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
@@ -289,7 +317,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                         astore[b, r, o] = a[r]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
              xi, xd, u, v, dxi, dxd, du, dv, F, tmp):
     """Right-hand side of the coupled first-order system at geometry index k."""
@@ -642,7 +670,7 @@ than the sums save."""
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
-                 Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
+                 Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                  xi0, xid0, u0, v0, F0init,
                  Ps, is_acc, out_every, n_int, pre, E1, E2, E3,
                  resp, forces, ustore, astore, record_states):
@@ -665,7 +693,7 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
 
     Shapes: omega, zeta (m,); cb (12, m) from :func:`modal_foh_coefficients`; Nc, dNc
     (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
-    (B, 2nv, nv); W = G1 A^T, W0 = G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
+    (B, 2nv, nv); W = G1 A^T, PW = Phi W + G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
     A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv)
     and ``accelerating`` (bool: any pl axd nonzero); A (B, nc, nv); kt, ct (B, nc); initial
     state xi0, xid0 (B, m), u0, v0 (B, nv), F0init (B, nc); Ps (S, m), is_acc (S,).
@@ -715,9 +743,13 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
     for b in prange(B):
         gi = gidx[b]
         # this member's rows (views: no copy, and the inner loops index fewer dimensions)
-        Phib, G0b, G1b, Wb, W0b, Ggb = Phi[b], G0[b], G1[b], W[b], W0[b], Gg[b]
+        Phib, G0b, G1b, Wb, PWb, Ggb = Phi[b], G0[b], G1[b], W[b], PW[b], Gg[b]
         Zub, Zvb, Minvb, Cb, Kb, gb, plb = Zu[b], Zv[b], Minv[b], C[b], K[b], g[b], pl[b]
         Ab, ktb, ctb = A[b], kt[b], ct[b]
+        damped_b = False                            # any tyre damper on this member
+        for j in range(nc):
+            if ctb[j] != 0.0:
+                damped_b = True
         kinks = np.zeros(n_int + 1, dtype=np.bool_)     # the steps where a wheel enters or leaves
         for j in range(nc):
             for w_ in range(2):
@@ -747,6 +779,13 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
         sums = np.zeros(3)
         for j in range(nc):
             F[j] = F0init[b, j]
+        # zs holds the vehicles' force-free state z* of the step before, z_n = z*_{n-1} + W F_n;
+        # before the first step z*_{-1} = z_0 - W F_0
+        for r in range(n2):
+            acc = z[r]
+            for j in range(nc):
+                acc -= Wb[r, j] * F[j]
+            zs[r] = acc
         for i in range(m):                          # p_0 = -N_0^T F_0
             acc = 0.0
             for j in range(nc):
@@ -769,6 +808,11 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                 for j in range(nc):
                     forces[b, j, o] = F[j]
                 if record_states:
+                    for r in range(n2):                 # z_n = z*_{n-1} + W F_n
+                        acc = zs[r]
+                        for j in range(nc):
+                            acc += Wb[r, j] * F[j]
+                        z[r] = acc
                     # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
                     for r in range(nv):
                         acc = gb[r] + plb[r] * axd[gi, n, r]
@@ -806,14 +850,16 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                                 vs[i] += ev_kv[gi, j, w_, i] * F[j]
                 _wheel_sums(Nk[0], dNk[0], xs, vs, ctb[0] != 0.0, sums)
             # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
-            #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})]
+            #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})];
+            #      with z_n = z*_{n-1} + W F_n: z*_n = (G0 + G1) g + Phi z*_{n-1} + (Phi W + G0 A^T) F_n
             for r in range(n2):
                 acc = Ggb[r]
                 for c in range(n2):
-                    acc += Phib[r, c] * z[c]
+                    acc += Phib[r, c] * zs[c]
                 for j in range(nc):
-                    acc += W0b[r, j] * F[j]
-                zs[r] = acc
+                    acc += PWb[r, j] * F[j]
+                z[r] = acc
+            zs, z = z, zs
             if accelerating:
                 for r in range(nv):
                     fn[r] = plb[r] * axd[gi, n, r]
@@ -837,38 +883,46 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
             # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
             # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
             # the damper terms only where a tyre has a damper -- the paper's trucks have none)
-            for j in range(nc):
-                for l in range(j, nc):
-                    e1 = 0.0
-                    e2 = 0.0
-                    e3 = 0.0
-                    e4 = 0.0
-                    if pre:
-                        e1 = E1[gi, k, j, l]
-                        if ctb[j] != 0.0 or ctb[l] != 0.0:
-                            e2 = E2[gi, k, j, l]
-                            e3 = E3[gi, k, j, l]
-                            e4 = E3[gi, k, l, j]
-                    elif ctb[j] != 0.0 or ctb[l] != 0.0:
-                        for i in range(m):
-                            nj = Nk[j, i]
-                            nl = Nk[l, i]
-                            e1 += nj * B1[i] * nl
-                            e2 += nj * D1[i] * nl
-                            e3 += dNk[j, i] * B1[i] * nl
-                            e4 += dNk[l, i] * B1[i] * nj
-                    else:
-                        for i in range(m):
-                            e1 += Nk[j, i] * B1[i] * Nk[l, i]
-                    H[j, l] = (ktb[j] * (Zub[j, l] + e1)
-                               + ctb[j] * (Zvb[j, l] + e2 + Vk[j] * e3))
-                    if l != j:
-                        H[l, j] = (ktb[l] * (Zub[l, j] + e1)
-                                   + ctb[l] * (Zvb[l, j] + e2 + Vk[l] * e4))
-                H[j, j] += 1.0
+            if pre and not damped_b:
+                E1k = E1[gi, k]
+                for j in range(nc):
+                    kj = ktb[j]
+                    for l in range(nc):
+                        H[j, l] = kj * (Zub[j, l] + E1k[j, l])
+                    H[j, j] += 1.0
+            else:
+                for j in range(nc):
+                    for l in range(j, nc):
+                        e1 = 0.0
+                        e2 = 0.0
+                        e3 = 0.0
+                        e4 = 0.0
+                        if pre:
+                            e1 = E1[gi, k, j, l]
+                            if ctb[j] != 0.0 or ctb[l] != 0.0:
+                                e2 = E2[gi, k, j, l]
+                                e3 = E3[gi, k, j, l]
+                                e4 = E3[gi, k, l, j]
+                        elif ctb[j] != 0.0 or ctb[l] != 0.0:
+                            for i in range(m):
+                                nj = Nk[j, i]
+                                nl = Nk[l, i]
+                                e1 += nj * B1[i] * nl
+                                e2 += nj * D1[i] * nl
+                                e3 += dNk[j, i] * B1[i] * nl
+                                e4 += dNk[l, i] * B1[i] * nj
+                        else:
+                            for i in range(m):
+                                e1 += Nk[j, i] * B1[i] * Nk[l, i]
+                        H[j, l] = (ktb[j] * (Zub[j, l] + e1)
+                                   + ctb[j] * (Zvb[j, l] + e2 + Vk[j] * e3))
+                        if l != j:
+                            H[l, j] = (ktb[l] * (Zub[l, j] + e1)
+                                       + ctb[l] * (Zvb[l, j] + e2 + Vk[l] * e4))
+                    H[j, j] += 1.0
             if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
                 F[0] = max(f0[0] / H[0, 0], 0.0)
-            else:
+            elif not _all_in_contact(H, f0, F, work, piv):
                 _contact_forces(H, f0, active, F, work, piv, idx)
             # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
             # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
@@ -918,11 +972,6 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
             sums[0] = s0
             sums[1] = s1
             sums[2] = s2
-            for r in range(n2):
-                acc = zs[r]
-                for j in range(nc):
-                    acc += Wb[r, j] * F[j]
-                z[r] = acc
 
 
 @njit(cache=True, inline="always")

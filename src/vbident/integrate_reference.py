@@ -235,12 +235,12 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 # ============================================================================ exact (first-order hold)
 def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
-                    Phi, G0, G1, W, W0, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
+                    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
                     xi0, xid0, u0, v0, F0init,
                     Ps, is_acc, out_every, n_int, pre, E1, E2, E3,
                     resp, forces, ustore, astore, record_states):
     """Exact modal and vehicle propagation under first-order-hold forces; same arguments and
-    outputs as :func:`vbident.integrate.exact_kernel` (whose shortcuts ``W0 = G0 A^T``,
+    outputs as :func:`vbident.integrate.exact_kernel` (whose shortcuts ``PW = Phi W + G0 A^T``,
     ``Gg = (G0 + G1) g``, ``accelerating`` and the precomputed contact products ``pre, E1, E2,
     E3`` this reference does not use: it sums them itself). Fills the outputs
     in place.

@@ -325,7 +325,7 @@ class Crossing:
             q0, qd0 = xi0 - cb[8] * p0, xid0 - cb[8] * pd0
             Phi, G0, G1 = integrate.vehicle_foh_matrices(veh.M, veh.C, veh.K, h)
             W = np.einsum("brv,bjv->brj", G1, veh.A)
-            W0 = np.einsum("brv,bjv->brj", G0, veh.A)
+            PW = Phi @ W + np.einsum("brv,bjv->brj", G0, veh.A)
             Gg = np.einsum("brv,bv->br", G0 + G1, veh.gravity)
             Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
@@ -335,7 +335,7 @@ class Crossing:
             E1, E2, E3 = self._products(geo, h, cb, bool(np.any(veh.c != 0))) if pre else (np.zeros((1, 1, 1, 1)),) * 3
             integrate.exact_kernel(
                 self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv,
-                Phi, G0, G1, c(W), c(W0), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
+                Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
                 c(veh.gravity), c(veh.pitch_load), axd, accelerating, c(veh.A), c(veh.k), c(veh.c),
                 c(q0), c(qd0), c(u0), v0, c(F0),
                 self.Ps, self.is_acc, substeps, n_int, pre, E1, E2, E3,
