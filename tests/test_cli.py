@@ -30,6 +30,15 @@ def run(*args: str):
     return CliRunner().invoke(app, [str(a) for a in args], env=ENV)
 
 
+@pytest.fixture(autouse=True)
+def kernels_cached(monkeypatch):
+    """In-process runs see the kernels as cached (whether this process compiled them first or
+    not), so that stderr holds only what the command itself says."""
+    from vbident import integrate
+
+    monkeypatch.setattr(integrate, "kernel_cached", lambda integrator: True)
+
+
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
     with open(path) as fh:
         header = fh.readline().strip().split(",")
@@ -80,6 +89,16 @@ def test_simulate_reports_what_it_wrote(tmp_path):
     assert str(out) in result.stdout
     assert "901 samples x 3 sensors" in result.stdout
     assert result.stderr == ""
+
+
+def test_a_run_that_compiles_the_kernel_says_so_on_stderr(tmp_path, monkeypatch):
+    from vbident import integrate
+
+    monkeypatch.setattr(integrate, "kernel_cached", lambda integrator: False)
+    result = run("simulate", EXAMPLE, "-o", tmp_path / "r.csv")
+    assert result.exit_code == 0
+    assert "compiling the exact simulation kernel (once per installation" in result.stderr
+    assert "compiling" not in result.stdout
 
 
 def test_noise_is_reproducible_and_has_the_requested_level(tmp_path, clean_csv):

@@ -6,6 +6,8 @@ modes far above the sampling rate.
 The whole-crossing comparison of every channel against an independent DOP853 solution of the
 same equations is in tests/test_reference_solver.py."""
 
+import os
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -144,3 +146,18 @@ def test_modes_far_above_the_sampling_rate_do_not_alias():
     err_no = np.linalg.norm(no_split - fine, axis=1) / np.linalg.norm(fine, axis=1)
     assert np.all(err < 5e-3), err
     assert err_no[1] > 10 * err[1]
+
+
+def test_the_kernel_cache_is_seen_once_a_kernel_has_been_compiled(tmp_path):
+    """``kernel_cached`` (the CLI's compile notice) is True once a process has compiled and
+    cached the kernel (numba writes its index next to the source), and tells the integrators
+    apart."""
+    import vbident.integrate as integrate
+
+    Crossing(BeamBridge(**YY, modes=4), [Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)], [Sensor("d", "displacement", 12.5)],
+             dt=2e-3, duration=0.2).simulate()
+    assert integrate.kernel_cached("exact") is True
+    index = integrate.exact_kernel._cache._cache_file._index_path
+    assert os.path.basename(index).startswith("integrate.exact_kernel-")
+    with pytest.raises(KeyError):
+        integrate.kernel_cached("euler")

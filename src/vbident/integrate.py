@@ -41,6 +41,8 @@ reference the kernels are tested against.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from numba import njit, prange
 
@@ -992,3 +994,15 @@ def _wheel_sums(N, dN, xs, vs, damped, sums):
     sums[0] = s0
     sums[1] = s1
     sums[2] = s2
+
+
+def kernel_cached(integrator: str) -> bool:
+    """Whether an integrator's compiled kernel is in numba's on-disk cache (its index file
+    exists), so that the first call of a process loads it in well under a second instead of
+    compiling it (15-20 s on the 2-core development machine for ``exact``; docs/performance.md).
+    A heuristic for a notice: an index written on another CPU or numba version also counts."""
+    kernel = {"exact": exact_kernel, "newmark": newmark_kernel, "rk4": rk4_kernel}[integrator]
+    try:
+        return os.path.exists(kernel._cache._cache_file._index_path)
+    except AttributeError:                          # numba internals changed: no notice
+        return True

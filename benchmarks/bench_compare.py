@@ -1,0 +1,119 @@
+"""Two revisions of vbident side by side in one run: simulator throughput (prints a table; not
+a test).
+
+    python benchmarks/bench_compare.py [REV_BEFORE] [REV_AFTER] [--repeat N]
+
+REV_BEFORE defaults to the commit where issue 16's second session started (367d2ea), REV_AFTER
+to the working tree. Each revision's ``src`` is exported with ``git archive`` into a temporary
+folder and imported from there (``PYTHONPATH``) by fresh subprocesses of this interpreter, so
+both run with the same dependencies; the revisions alternate repeat by repeat and each cell is
+the best of the repeats. Cases: issue 16's (batch 200, 50 beam modes of the Yang & Yau section,
+2 % damping, 1 s at 1 ms, a displacement, an acceleration and a strain sensor) -- the SDOF, the
+paper's two-axle truck, and the truck with tyre dampers -- on 1 and 2 numba threads. The first
+call of each subprocess compiles or loads the cached kernels and is not timed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_BEFORE = "367d2ea"
+
+MEASURE = r"""
+import json, sys, time
+import numpy as np
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate
+case, repeat = sys.argv[1], int(sys.argv[2])
+YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
+sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 12.5), Sensor("e", "strain", 12.5)]
+bridge = BeamBridge(**YY, modes=50, damping_ratio=0.02, bottom_fibre=0.5)
+rng = np.random.default_rng(0)
+batch = 200
+if case == "sdof":
+    car = Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=25.0)
+    names = [(0, "mass"), (0, "stiffness"), (0, "damping")]
+    values = np.column_stack([rng.uniform(2000, 20000, batch), rng.uniform(3e5, 3e6, batch),
+                              rng.uniform(50, 5000, batch)])
+else:
+    params = {} if case == "truck" else {"c_tyre_front": 2000.0, "c_tyre_rear": 4000.0}
+    car = Vehicle("two_axle_3d", params, speed=25.0, x0=0.0, y=0.5)
+    names = [(0, "body_mass"), (0, "k_susp_front"), (0, "k_tyre_rear")]
+    values = np.column_stack([rng.uniform(15000, 35000, batch), rng.uniform(4e5, 1e6, batch),
+                              rng.uniform(3e6, 6e6, batch)])
+crossing = Crossing(bridge, [car], sensors, dt=1e-3, duration=1.0)
+kernel = integrate.exact_kernel
+spent = []
+def wrapped(*args):
+    t0 = time.perf_counter()
+    kernel(*args)
+    spent.append(time.perf_counter() - t0)
+integrate.exact_kernel = wrapped
+crossing.simulate(values, names=names, record_states=False)         # compile or load, warm
+best = (np.inf, np.inf)
+for _ in range(repeat):
+    spent.clear()
+    t0 = time.perf_counter()
+    crossing.simulate(values, names=names, record_states=False)
+    call = time.perf_counter() - t0
+    if call < best[0]:
+        best = (call, spent[0])
+print(json.dumps({"call": best[0], "kernel": best[1]}))
+"""
+
+
+def export(rev: str | None, into: Path) -> Path:
+    """The revision's ``src`` folder (the working tree's when rev is None)."""
+    if rev is None:
+        return ROOT / "src"
+    archive = into / f"{rev}.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), rev, "src"], check=True)
+    target = into / rev
+    with tarfile.open(archive) as tar:
+        tar.extractall(target, filter="data")
+    return target / "src"
+
+
+def measure(src: Path, case: str, threads: int, repeat: int) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_NUM_THREADS": str(threads)}
+    out = subprocess.run([sys.executable, "-c", MEASURE, case, str(repeat)], env=env, check=True,
+                         capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    repeat = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 3
+    if "--repeat" in sys.argv:
+        args = [a for a in args if a != str(repeat)]
+    before = args[0] if args else DEFAULT_BEFORE
+    after = args[1] if len(args) > 1 else None
+    with tempfile.TemporaryDirectory() as tmp:
+        srcs = {"before": export(before, Path(tmp)), "after": export(after, Path(tmp))}
+        print(f"# exact kernel, {os.cpu_count()} cores; before = {before}, after = {after or 'working tree'}; "
+              f"batch 200, 50 modes, 1 s at 1 ms, 3 sensors; best of {repeat} (each a fresh process)")
+        print("| case | threads | before: sims/s (kernel ms / call ms) | after: sims/s (kernel ms / call ms) | "
+              "after / before |")
+        print("|---|---|---|---|---|")
+        for case in ("sdof", "truck", "truck + tyre dampers"):
+            for threads in (1, 2):
+                best = {}
+                for _ in range(2):                       # alternate the revisions
+                    for k, src in srcs.items():
+                        r = measure(src, case, threads, repeat)
+                        if k not in best or r["call"] < best[k]["call"]:
+                            best[k] = r
+                cells = [f"{200 / best[k]['call']:,.0f} ({1e3 * best[k]['kernel']:.1f} / {1e3 * best[k]['call']:.1f})"
+                         for k in ("before", "after")]
+                print(f"| {case} | {threads} | {cells[0]} | {cells[1]} | "
+                      f"{best['before']['call'] / best['after']['call']:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
