@@ -195,7 +195,6 @@ def static_equilibrium(omega: np.ndarray, veh: StackedVehicles, N0: np.ndarray, 
     an nv x nv system per member instead of (m + nv) x (m + nv) -- the same equilibrium.
     """
     B, nc, m = N0.shape
-    nv = veh.M.shape[1]
     if np.all(omega > 0):
         gravity = veh.gravity + (0.0 if load0 is None else load0)
         Nw = N0 / omega**2                                          # N Omega^-2 (B, nc, m)
