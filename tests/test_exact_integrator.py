@@ -102,6 +102,33 @@ def test_vehicle_step_against_an_ode_solution():
     assert np.abs(ours - ref).max() <= 1e-10 * np.abs(ref - z0).max()
 
 
+@pytest.mark.parametrize("model,h", [("two_axle_3d", 1e-3), ("two_axle_3d", 0.05), ("tractor_semitrailer", 2e-3),
+                                     ("sdof", 1e-4)])
+def test_vehicle_step_matrices_equal_van_loans_augmented_exponential(model, h):
+    """Phi, G0, G1 from the phi-function series equal the blocks of scipy's exponential of the
+    whole augmented system exp h [[E, B, 0], [0, 0, I/h], [0, 0, 0]] (Van Loan), also for a step
+    long enough to need doublings (0.05 s: ||hE|| ~ 30) and for a free body (the SDOF: K_v = 0)."""
+    from vbident.vehicles import resolve_model
+
+    spec, params = resolve_model(model, {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0} if model == "sdof"
+                                 else {"c_tyre_front": 300.0} if model == "two_axle_3d" else {})
+    full = {n: np.array([float(params.get(n, d))]) for n, d in spec.parameters.items()}
+    v = spec.assemble(full)
+    Phi, G0, G1 = vehicle_foh_matrices(v.M, v.C, v.K, h)
+    nv = v.M.shape[1]
+    Minv = np.linalg.inv(v.M[0])
+    X = np.zeros((4 * nv, 4 * nv))
+    X[:nv, nv:2 * nv] = np.eye(nv)
+    X[nv:2 * nv, :nv] = -Minv @ v.K[0]
+    X[nv:2 * nv, nv:2 * nv] = -Minv @ v.C[0]
+    X[nv:2 * nv, 2 * nv:3 * nv] = Minv
+    X[2 * nv:3 * nv, 3 * nv:] = np.eye(nv) / h
+    E = expm(h * X)
+    for ours, ref in ((Phi[0], E[:2 * nv, :2 * nv]), (G0[0], E[:2 * nv, 2 * nv:3 * nv] - E[:2 * nv, 3 * nv:]),
+                      (G1[0], E[:2 * nv, 3 * nv:])):
+        np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+
+
 def test_batched_exponential_matches_scipy():
     rng = np.random.default_rng(1)
     X = rng.normal(size=(60, 12, 12)) * rng.uniform(1e-3, 30.0, 60)[:, None, None]

@@ -41,6 +41,7 @@ reference the kernels are tested against.
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -539,35 +540,55 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
         e, b1 + e, d1 + e / h, e / h]))
 
 
-def vehicle_foh_matrices(M, C, K, h):
+def vehicle_foh_matrices(M, C, K, h, terms: int = 12):
     """Exact one-step matrices of the vehicles' own linear system under a first-order-hold load.
 
-    For ``M u'' + C u' + K u = f(t)`` with f linear over the step and z = (u, u'):
+    For ``M u'' + C u' + K u = f(t)`` with f linear over the step and z = (u, u'), E =
+    [[0, I], [-M^-1 K, -M^-1 C]] and B = [[0], [M^-1]]:
 
-        z_{n+1} = Phi z_n + G0 f_n + G1 f_{n+1}
+        z_{n+1} = Phi z_n + G0 f_n + G1 f_{n+1},
+        Phi = e^{hE},  G0 = h (phi1(hE) - phi2(hE)) B,  G1 = h phi2(hE) B,
 
-    from the exponential of the augmented system h [[E, B, 0], [0, 0, I/h], [0, 0, 0]]
-    (E = [[0, I], [-M^-1 K, -M^-1 C]], B = [[0], [M^-1]]), balanced before the exponential by
-    scaling velocities by h and loads by h^2 / m (m: the mean diagonal mass). Batched:
-    M, C, K (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
+    with phi1(X) = sum X^k / (k+1)!, phi2(X) = sum X^k / (k+2)! (the response to a constant
+    and to a ramp load; the top block row of Van Loan's augmented exponential
+    exp h [[E, B, 0], [0, 0, I/h], [0, 0, 0]], at a quarter of its size). Computed in the
+    balanced variables (velocities times h) by a Taylor series of phi2 (``terms`` terms, Horner)
+    at 2^-s hE with ||2^-s hE||_1 <= 1/2, then phi1 = I + X phi2, e^X = I + X phi1, and s
+    doublings, phi2(2X) = (phi1 + phi2 (e^X + I)) / 4, phi1(2X) = phi1 (e^X + I) / 2,
+    e^{2X} = (e^X)^2. Batched: M, C, K (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
     """
     B, nv, _ = M.shape
+    n2 = 2 * nv
     Minv = np.linalg.inv(M)
-    n = 4 * nv
-    eye = np.eye(nv)
-    X = np.zeros((B, n, n))
-    X[:, :nv, nv:2 * nv] = h * eye
-    X[:, nv:2 * nv, :nv] = -h * (Minv @ K)
-    X[:, nv:2 * nv, nv:2 * nv] = -h * (Minv @ C)
-    X[:, nv:2 * nv, 2 * nv:3 * nv] = h * Minv
-    X[:, 2 * nv:3 * nv, 3 * nv:] = eye
-    s = np.ones((B, n))                              # the balancing similarity, diagonal
-    s[:, nv:2 * nv] = h
-    s[:, 2 * nv:] = (h * h * nv / np.einsum("bii->b", M))[:, None]
-    E = expm_batched(s[:, :, None] * X / s[:, None, :]) * s[:, None, :] / s[:, :, None]
-    Ga, Gb = E[:, :2 * nv, 2 * nv:3 * nv], E[:, :2 * nv, 3 * nv:]
-    return (np.ascontiguousarray(E[:, :2 * nv, :2 * nv]), np.ascontiguousarray(Ga - Gb),
-            np.ascontiguousarray(Gb))
+    X = np.zeros((B, n2, n2))                      # S (hE) S^-1 with S = diag(I, h I)
+    X[:, :nv, nv:] = np.eye(nv)
+    X[:, nv:, :nv] = -(h * h) * (Minv @ K)
+    X[:, nv:, nv:] = -h * (Minv @ C)
+    norms = np.abs(X).sum(axis=-2).max(axis=-1)
+    doublings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
+    eye = np.eye(n2)
+    Ex, P1, P2 = np.empty_like(X), np.empty_like(X), np.empty_like(X)
+    for d in np.unique(doublings):
+        sel = doublings == d
+        Y = X[sel] / 2.0**d
+        p2 = np.broadcast_to(eye / math.factorial(terms + 2), Y.shape).copy()
+        for k in range(terms - 1, -1, -1):
+            p2 = Y @ p2 + eye / math.factorial(k + 2)
+        p1 = eye + Y @ p2
+        ex = eye + Y @ p1
+        for _ in range(d):
+            exI = ex + eye
+            p2 = 0.25 * (p1 + p2 @ exI)
+            p1 = 0.5 * (p1 @ exI)
+            ex = ex @ ex
+        Ex[sel], P1[sel], P2[sel] = ex, p1, p2
+    sv = np.ones(n2)
+    sv[nv:] = h
+    Phi = Ex * sv[None, None, :] / sv[None, :, None]            # S^-1 e^X S
+    hMinv = h * Minv                                             # the velocity block of S B
+    Ga = h * (P1[:, :, nv:] @ hMinv) / sv[None, :, None]
+    Gb = h * (P2[:, :, nv:] @ hMinv) / sv[None, :, None]
+    return np.ascontiguousarray(Phi), np.ascontiguousarray(Ga - Gb), np.ascontiguousarray(Gb)
 
 
 def kink_corrections(omega, zeta, h, e, x, V, dN, x_start, x_end):
