@@ -4,7 +4,9 @@ The paper's cases on the 12 m slab (50 modes, E as printed), good road, station 
 0.1x-10x the true values, initial population around one third of them, noise-free:
 
 * SDOF (M, K, C) from the S5 displacement, acceleration and strain;
-* the full-scale two-axle truck, the ten parameters of Table 8, from the S5 acceleration.
+* the full-scale two-axle truck, the ten parameters of Table 8, from the S5 acceleration: DE
+  60 x 60 x 3 stages, one start; and DE 20 x 10 x 3 with up to six starts, stopping at J <= 1e-20
+  (on 2026-12-15 every seed 1-4 reached the optimum with 930-2,160 simulations instead of 11,076).
 
     python benchmarks/bench_identify.py [--quick]
 """
@@ -62,6 +64,12 @@ def main() -> None:
         for opt in (("de",) if quick else ("ga", "de")):
             run("two-axle truck, 10 parameters", crt, true, "S5_a",
                 Settings(optimizer=opt, seed=1, population=60, generations=60, stages=3))
+        # the cheaper search: a small population with restarts (the robustness comes from the
+        # starts, not the population); noise-free data reach J ~ 1e-25, so 1e-20 ends the starts
+        for seed in ((1,) if quick else (1, 2, 3, 4)):
+            run(f"two-axle truck, 10 parameters, seed {seed}", crt, true, "S5_a",
+                Settings(optimizer="de", seed=seed, population=20, generations=10, stages=3, restarts=6,
+                         target=1e-20))
 
 
 if __name__ == "__main__":

@@ -1,13 +1,16 @@
 """Synthetic traffic through `vbident monitor`: throughput on this machine and the gross-weight
 accuracy of our identification against the Moses B-WIM baseline (prints; not a test).
 
-    python benchmarks/bench_monitor.py [N_EVENTS] [--basic] [--one-template] [--starts=N] [--scheduler]
+    python benchmarks/bench_monitor.py [N_EVENTS] [--basic] [--one-template] [--starts=N] [--wide-search] [--scheduler]
                                        [--unknown-road] [--integrator=NAME]
 
 Default (200 events): one template per axle configuration (two- and three-axle trucks, chosen
 by the detected axle count, wheelbase and tandem spacing from the detected spacings), ten and
 eleven identified parameters (masses, suspension stiffness and damping, tyre stiffness, pitch
-inertia, load position ``cg_shift``), DE 40 x 30 + polish, up to four starts.
+inertia, load position ``cg_shift``), up to four starts: the first the polish of the B-WIM-seeded
+initial values, the others DE 20 x 15 + polish, stopping at the records' noise level or when
+two starts agree (``vbident.monitor.run.event_settings``). ``--wide-search``: DE 40 x 30 per
+start (the default before 2026-12-15; the local first start and the noise stop stay).
 ``--basic``: the first version's budget -- body and wheel masses, suspension stiffnesses and
 load position, DE 20 x 15, one start. ``--one-template``: every truck fitted with the two-axle
 template (the paper's simplification for the field test). ``--starts=N``: at most N starts
@@ -196,8 +199,9 @@ def one_template(text: str) -> str:
 def scenario_text(argv) -> str:
     text = SCENARIO
     if "--basic" not in argv:
-        text = (text.replace("population = 20", "population = 40").replace("generations = 15", "generations = 30")
-                .replace("polish_iterations = 25", "polish_iterations = 40")
+        if "--wide-search" in argv:                      # the search before 2026-12-15's cut: DE 40 x 30
+            text = text.replace("population = 20", "population = 40").replace("generations = 15", "generations = 30")
+        text = (text.replace("polish_iterations = 25", "polish_iterations = 40")
                 .replace("stages = 1", "stages = 1\nrestarts = 4") + EXTRA)
     if "--one-template" in argv:
         text = one_template(text)

@@ -149,6 +149,69 @@ def test_restarts_on_a_real_problem_agree_and_are_reproducible(slab):
     assert a.objective <= one.objective and one.starts == (one.objective,)
 
 
+def test_noise_objective_estimates_the_records_noise(slab):
+    """Third differences of a displacement record sampled at 1 kHz see its white noise: the
+    estimate is within 5 % of J = S eta^2 (S channels of noise eta x RMS), and without noise
+    below 1 % of what 2 % noise gives."""
+    from vbident.identify import IdentificationProblem
+    cr = sdof_crossing(slab)
+    clean = cr.simulate().responses[0, [0, 2]]                        # displacement and strain
+    params = paper_parameters(0, SDOF)
+    assert IdentificationProblem(cr, params, ["S5_d", "S5_e"], clean).noise_objective() < 0.01 * 2 * 0.02**2
+    for eta in (0.02, 0.05):
+        noisy = add_noise(clean, eta, seed=3)
+        J = IdentificationProblem(cr, params, ["S5_d", "S5_e"], noisy).noise_objective()
+        assert J == pytest.approx(2 * eta**2, rel=0.05)
+
+
+def test_local_start_polishes_the_initial_values_without_a_global_search(slab, monkeypatch):
+    """local_start: the first start is only the polish of the initial values (no global
+    search); the global starts after it take the seeds they have without it."""
+    import vbident.identify as ident
+    cr = sdof_crossing(slab)
+    measured = add_noise(cr.simulate().responses[0, [0]], 0.02, seed=5)
+    near = [Parameter(0, n, 0.1 * v, 10 * v, initial=1.1 * v, true=v) for n, v in SDOF.items()]
+    res = identify(cr, near, ["S5_d"], measured, Settings(seed=1, local_start=True))
+    assert set(res.history.phase) == {"polish"} and len(res.starts) == 1
+    assert res.evaluations < 200 and max(p.error_pct for p in res.parameters[:2]) < 1.0
+    seen = []
+    real = ident.global_search
+
+    def spy(problem, settings, z0, trace, progress=None):
+        seen.append(settings.seed)
+        return real(problem, settings, z0, trace, progress)
+
+    monkeypatch.setattr(ident, "global_search", spy)
+    st = Settings(seed=1, local_start=True, restarts=3, stages=1, generations=5, population=8)
+    res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, st)
+    assert res.history.phase[0] == "polish" and seen[:1] == [1] and 2 <= len(res.starts) <= 3
+    with pytest.raises(ValueError, match="local_start needs polish"):
+        Settings(local_start=True, polish=False)
+
+
+def test_noise_target_stops_the_search_at_the_records_noise(slab):
+    """noise_target: the starts stop once the objective reaches that multiple of the records'
+    noise objective. Here the global search itself reaches it and is not polished, so the answer
+    is close to the full search's, not equal (mass 0.6 %, 6.6 std, off: 10 % above the noise of
+    n = 1201 samples leaves room for several standard deviations)."""
+    from vbident.identify import IdentificationProblem
+    cr = sdof_crossing(slab)
+    measured = add_noise(cr.simulate().responses[0, [0]], 0.03, seed=2)
+    Jn = IdentificationProblem(cr, paper_parameters(0, SDOF), ["S5_d"], measured).noise_objective()
+    st = Settings(seed=1, stages=3, restarts=4)
+    full = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, st)
+    cut = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(seed=1, stages=3, restarts=4,
+                                                                              noise_target=1.1))
+    assert full.objective <= 1.1 * Jn                                 # the noise level is reachable
+    assert cut.objective <= 1.1 * Jn and len(cut.starts) == 1 and cut.evaluations < full.evaluations / 2
+    for a, b in zip(cut.parameters[:2], full.parameters[:2]):         # mass and stiffness
+        assert abs(a.value / b.value - 1) < 0.02 and a.error_pct < 2.0
+    with pytest.raises(ValueError, match="noise_target must be >= 0"):
+        Settings(noise_target=-1.0)
+    with pytest.raises(ValueError, match="noise_target is not available with continuation"):
+        Settings(noise_target=1.1, continuation=(5.0,))
+
+
 def test_log_space_rule_and_transform():
     p = Parameter(0, "mass", 500.0, 50000.0)
     assert p.log                                             # two decades: log space

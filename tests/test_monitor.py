@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import vbident
+
 pytest.importorskip("distributed")
 
 SCENARIO = """
@@ -303,6 +305,49 @@ def test_bwim_seed_gives_the_template_that_gross_weight():
     m = _body_mass_for(t, 250e3, p)
     assert Vehicle("three_axle_3d", {"body_mass": m}, speed=10.0).gross_weight() == pytest.approx(250e3, rel=1e-12)
     assert _body_mass_for(t, 5e6, p) == 60000.0 and _body_mass_for(t, 1.0, p) == 5000.0      # within bounds
+
+
+def test_event_settings_polish_the_bwim_seed_first_and_stop_at_the_noise():
+    from vbident.identify import Settings
+    from vbident.monitor.run import NOISE_TARGET, event_settings
+    st = Settings(population=20, generations=15, restarts=4)
+    both = event_settings(st, seeded=True, static=True)
+    assert both.local_start and both.noise_target == NOISE_TARGET and both.restarts == 4
+    assert not event_settings(st, seeded=False, static=True).local_start          # no B-WIM seed: search
+    assert event_settings(st, seeded=True, static=False).noise_target == 0.0     # an acceleration channel
+    assert not event_settings(Settings(polish=False), seeded=True, static=True).local_start
+    kept = event_settings(st, seeded=True, static=True, given={"local_start", "noise_target"})
+    assert not kept.local_start and kept.noise_target == 0.0                     # the scenario's own choice
+
+
+def test_the_scenario_can_set_the_local_start_and_the_noise_target(tmp_path):
+    from vbident.errors import ScenarioError
+    from vbident.scenario import load_scenario
+    base = Path(vbident.__file__).parent / "examples" / "paper_identify.toml"
+    text = base.read_text().replace("[identify]\n", "[identify]\nlocal_start = true\nnoise_target = 1.2\n", 1)
+    (tmp_path / "s.toml").write_text(text)
+    st = load_scenario(tmp_path / "s.toml").spec.identify.settings()
+    assert st.local_start and st.noise_target == 1.2
+    (tmp_path / "bad.toml").write_text(text.replace("noise_target = 1.2", "noise_target = -1"))
+    with pytest.raises(ScenarioError, match="noise_target"):
+        load_scenario(tmp_path / "bad.toml")
+
+
+def test_seeded_local_start_costs_fewer_simulations_for_the_same_weights(site, monkeypatch):
+    """One event with and without the monitor's local start and noise stop: the same gross
+    weight to within its standard deviation, for fewer simulations."""
+    import vbident.monitor.run as run
+    scen, events = site
+    event = str(sorted(events.glob("*.json"))[1])
+    fast = run.process_event(event, str(scen))
+    monkeypatch.setattr(run, "LOCAL_START", False)
+    monkeypatch.setattr(run, "NOISE_TARGET", 0.0)
+    slow = run.process_event(event, str(scen))
+    assert fast["status"] == slow["status"] == "done"
+    assert fast["evaluations"] < slow["evaluations"]
+    a, b = fast["vehicles"][0], slow["vehicles"][0]
+    assert abs(a["gross_weight_N"] - b["gross_weight_N"]) <= 2 * max(b["gross_weight_std_N"], 1e-3 * b["gross_weight_N"])
+    assert abs(a["gross_weight_N"] / a["true_gross_weight_N"] - 1) < 0.15
 
 
 def test_traffic_trucks_vary_as_documented_and_repeat_with_the_seed():

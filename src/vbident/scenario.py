@@ -404,6 +404,8 @@ class IdentifySpec(_Section):
     initial_spread: Annotated[float, Field(gt=0, allow_inf_nan=True)] | None = None   # inf: Latin hypercube
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None
+    local_start: bool | None = None
+    noise_target: NonNegFloat | None = None
     continuation: list[PosFloat] | None = None
     lowpass: PosFloat | None = None
     posterior: bool = False

@@ -213,16 +213,26 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
     # the initial population is centred on the initial values (default: the middle of the
     # (log-)range), as the paper starts from one third of the true values
     z0 = np.array([p.to_z(p.initial) if p.initial is not None else 0.5 for p in problem.parameters])
+    target = settings.target
+    if settings.noise_target > 0:                        # stop at the records' own noise
+        target = max(target, settings.noise_target * problem.noise_objective())
+    run = replace(settings, target=target)               # the global search stops at it; the
+    # polish converges (or stops at the user's own ``target``): a polish stopped at the noise
+    # target leaves several standard deviations of parameter error (tests/test_identify.py)
     starts: list[float] = []
     optima: list[tuple[np.ndarray, float]] = []
     z, f = None, np.inf
     for r in range(int(settings.restarts)):
-        start = replace(settings, seed=settings.seed + 7919 * r)
-        if settings.continuation:
+        k = r - 1 if settings.local_start else r          # the global starts' seeds as without it
+        start = replace(run, seed=settings.seed + 7919 * max(k, 0))
+        if r == 0 and settings.local_start:              # the initial values polished, no search
+            zr, fr = _local_start(problem, replace(start, target=settings.target), z0, trace)
+        elif settings.continuation:
             zr, fr = continuation_search(problem, start, z0, trace, progress)
         else:
             zr, fr = global_search(problem, start, z0, trace, progress)
-        if settings.polish and not settings.continuation:
+        if settings.polish and not settings.continuation and not (r == 0 and settings.local_start) \
+                and fr > target:
             zp, fp = polish(problem, settings, zr, trace)
             if fp <= fr:
                 zr, fr = zp, fp
@@ -231,7 +241,7 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
         if fr < f:
             z, f = zr, fr
         agree = sum(1 for x in starts if x - f <= settings.restart_tolerance * max(f, 1e-300))
-        if agree >= 2 or f <= settings.target:           # the best basin was found twice, or the
+        if agree >= 2 or f <= target:                    # the best basin was found twice, or the
             break                                        # fit is as good as asked for
     values = problem.values_of(z)[0]
     std, corr, cov = _uncertainty(problem, z)
@@ -251,6 +261,22 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
         ps = posterior if isinstance(posterior, PosteriorSettings) else PosteriorSettings(seed=settings.seed)
         result = attach_posterior(result, ps)
     return result
+
+
+def _local_start(problem: IdentificationProblem, settings: Settings, z0: np.ndarray, trace: Trace):
+    """``Settings.local_start``: the polish of the initial values (through every band of a
+    continuation ladder), without a global search."""
+    if not settings.continuation:
+        return polish(problem, settings, z0, trace)
+    bands = list(settings.continuation) + [settings.lowpass]
+    z, f = z0, np.inf
+    try:
+        for band in bands:
+            problem.band = band
+            z, f = polish(problem, settings, z, trace, phase=f"polish {band:g} Hz" if band else "polish")
+    finally:
+        problem.band = settings.lowpass
+    return z, f
 
 
 def attach_posterior(result: IdentificationResult, settings: PosteriorSettings | None = None) -> IdentificationResult:

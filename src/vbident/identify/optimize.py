@@ -13,6 +13,17 @@
   best objective (relative difference <= ``restart_tolerance``: the best basin was found twice),
   when a start reaches ``target``, or after ``restarts`` starts. With restarts = 1 (default) a
   single start, as the paper.
+* ``local_start`` -- the first start is only the polish of the initial values, without a
+  global search (for initial values from a good estimate: the monitor's B-WIM seed); the
+  further starts (``restarts``) search globally as usual.
+* ``noise_target`` -- end the global search and the restarts when the objective reaches this
+  multiple of the noise objective estimated from the measured records
+  (``IdentificationProblem.noise_objective``: white noise from third differences); a polish
+  still converges, but a global search that reaches the target is not polished (a factor above
+  1 then leaves up to ~sqrt((factor - 1) n) standard deviations of parameter error for n
+  residuals). The estimate needs records sampled
+  finely for their content (displacement, strain). 0 (default): off; the effective target is
+  the larger of ``target`` and this one. Not with ``continuation``.
 * ``continuation`` -- frequency continuation (the multiscale strategy of full-waveform
   inversion): with cutoffs ``(f_1, f_2, ...)`` (Hz, ascending) the global search runs on the
   responses low-passed at f_1, where the objective has few, wide basins (a wheel-hop or
@@ -63,6 +74,8 @@ class Settings:
     seed: int = 1
     restarts: int = 1
     restart_tolerance: float = 1e-3
+    local_start: bool = False
+    noise_target: float = 0.0
     continuation: tuple[float, ...] = ()
     lowpass: float | None = None
 
@@ -80,11 +93,19 @@ class Settings:
             raise ValueError(f"restarts must be >= 1, got {self.restarts!r}")
         if not self.restart_tolerance >= 0:
             raise ValueError(f"restart_tolerance must be >= 0, got {self.restart_tolerance!r}")
+        if not (np.isfinite(self.noise_target) and self.noise_target >= 0):
+            raise ValueError(f"noise_target must be >= 0 (a multiple of the records' noise objective), "
+                             f"got {self.noise_target!r}")
+        if self.local_start and not self.polish:
+            raise ValueError("local_start needs polish = true (the first start is a polish of the initial values)")
         cuts = tuple(float(c) for c in self.continuation)
         if any(not (np.isfinite(c) and c > 0) for c in cuts) or any(b <= a for a, b in zip(cuts, cuts[1:])):
             raise ValueError(f"continuation must be positive cutoff frequencies (Hz) in ascending order, "
                              f"got {list(self.continuation)!r}")
         object.__setattr__(self, "continuation", cuts)
+        if self.noise_target and cuts:
+            raise ValueError("noise_target is not available with continuation (a band's objective is not "
+                             "the full record's)")
         if self.lowpass is not None:
             if not (np.isfinite(self.lowpass) and self.lowpass > 0):
                 raise ValueError(f"lowpass must be a positive cutoff frequency (Hz), got {self.lowpass!r}")
@@ -144,6 +165,9 @@ def global_search(problem, settings: Settings, z0: np.ndarray, trace: Trace,
             trace.add(f, problem.evaluations, "global")
             if progress is not None:
                 progress(f)
+            if f <= settings.target:                        # as good as asked for: stop the stage
+                algorithm.termination.terminate()
+                algorithm.termination.update(algorithm)     # (the callback comes after this generation's update)
 
     rng = np.random.default_rng(settings.seed)
     best_z, best_f = np.asarray(z0, dtype=float), np.inf
@@ -186,7 +210,6 @@ def continuation_search(problem, settings: Settings, z0: np.ndarray, trace: Trac
 def jacobian(problem, z: np.ndarray, r0: np.ndarray | None = None, h: float = 1e-6):
     """Forward-difference Jacobian of the residuals w.r.t. z, one batched simulation of the
     p + 1 points (steps backwards at the upper bound). Returns (r(z), J)."""
-    p = z.size
     steps = np.where(z + h <= 1.0, h, -h)
     pts = np.vstack([z, z + np.diag(steps)])
     R = problem.residuals(problem.values_of(pts))
@@ -209,6 +232,7 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
     from scipy.optimize import least_squares
 
     cache: dict = {}
+    best = [np.clip(z, 0.0, 1.0), np.inf]
 
     def fun(x):
         key = x.tobytes()
@@ -216,15 +240,27 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
             cache.clear()
             r, J = jacobian(problem, x)
             cache[key] = (r, J)
-            trace.add(float(r @ r), problem.evaluations, phase)
+            f = float(r @ r)
+            trace.add(f, problem.evaluations, phase)
+            if f < best[1]:
+                best[0], best[1] = np.array(x, dtype=float), f
+                if f <= settings.target:
+                    raise _TargetReached
         return cache[key][0]
 
     def jac(x):
         fun(x)
         return cache[x.tobytes()][1]
 
-    sol = least_squares(fun, np.clip(z, 0.0, 1.0), jac=jac, bounds=(0.0, 1.0), method="trf",
-                        x_scale="jac", xtol=1e-12, ftol=1e-14, gtol=1e-14,
-                        max_nfev=settings.polish_iterations)
+    try:
+        sol = least_squares(fun, best[0], jac=jac, bounds=(0.0, 1.0), method="trf",
+                            x_scale="jac", xtol=1e-12, ftol=1e-14, gtol=1e-14,
+                            max_nfev=settings.polish_iterations)
+    except _TargetReached:
+        return best[0], best[1]
     f = float(2 * sol.cost)
     return sol.x, f
+
+
+class _TargetReached(Exception):
+    """The polish reached ``Settings.target``: stop."""

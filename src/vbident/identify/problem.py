@@ -207,6 +207,21 @@ class IdentificationProblem:
             J = np.sum(r * r, axis=1)
         return np.where(np.isfinite(J), J, np.inf)
 
+    def noise_objective(self) -> float:
+        """The objective that the measured records' own white noise gives at the true
+        parameters, estimated from the records: per channel the noise variance from third
+        differences, sigma^2 = mean((Delta^3 m)^2) / 20 (white noise of variance sigma^2 has
+        Var(Delta^3) = 20 sigma^2; a response sampled finely enough contributes little), and
+        J_noise = sum_c n sigma_c^2 / ||m_c||^2 (in a band, times its share 2 f_c / f_s)."""
+        m = self.measured
+        if m.shape[1] < 8:
+            return 0.0
+        var = np.mean(np.diff(m, n=3, axis=1) ** 2, axis=1) / 20.0
+        J = float(np.sum(m.shape[1] * var / np.sum(m * m, axis=1)))
+        if self._band is not None:
+            J *= min(1.0, 2.0 * self._band / self._sample_rate)
+        return J
+
     def eq27(self, values: np.ndarray) -> np.ndarray:
         """The paper's F_obj = sqrt(sum_i (r_m(i) - r_s(i))^2) per channel, (S,) for one set."""
         sim = self.simulate(np.atleast_2d(values))[0]

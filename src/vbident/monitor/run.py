@@ -113,7 +113,10 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
                 if p.name == "body_mass" and seed[i] is not None:
                     initial = _body_mass_for(vehicles[i], seed[i], p)
                 params.append(Parameter(i, p.name, p.lower, p.upper, initial, None, p.log))
-    result = identify(crossing, params, spec.sensors, measured, spec.settings())
+    result = identify(crossing, params, spec.sensors, measured,
+                      event_settings(spec.settings(), seeded=all(x is not None for x in seed),
+                                     static=len(static) == len(spec.sensors),
+                                     given=spec.model_fields_set))
     out_vehicles = []
     truth = event.truth or {}
     true_w = truth.get("gross_weight_N") or []
@@ -129,6 +132,31 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
             "elapsed_s": time.perf_counter() - t0, "vehicles": out_vehicles,
             "parameters": [{"vehicle": p.vehicle, "name": p.name, "value": p.value, "std": p.std}
                            for p in result.parameters]}
+
+
+LOCAL_START = True
+"""With a B-WIM seed for every vehicle, the first start is the polish of the seeded initial
+values, without a global search (``Settings.local_start``)."""
+NOISE_TARGET = 1.05
+"""With displacement and strain channels only, every phase stops when the objective reaches
+this multiple of the records' noise objective (``Settings.noise_target``; such records are
+sampled finely enough for the third-difference estimate of their white noise)."""
+
+
+def event_settings(settings, *, seeded: bool, static: bool, given=frozenset()):
+    """The scenario's ``[identify]`` settings as the monitor runs them for one event: with
+    ``seeded`` (every vehicle has a B-WIM seed) ``local_start``, with ``static`` (only
+    displacement and strain channels, no continuation) ``noise_target = NOISE_TARGET``, each
+    unless the scenario sets that key itself (``given``: the keys its ``[identify]`` table
+    sets). The further starts (``restarts``) search globally until two agree, as before."""
+    from dataclasses import replace
+    over = {}
+    if seeded and LOCAL_START and settings.polish and "local_start" not in given:
+        over["local_start"] = True
+    if (static and NOISE_TARGET and not settings.noise_target and not settings.continuation
+            and "noise_target" not in given):
+        over["noise_target"] = NOISE_TARGET
+    return replace(settings, **over) if over else settings
 
 
 def _bwim_or_none(bridge, sensors, measured, time, vehicles, **kwargs) -> list:
