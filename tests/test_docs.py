@@ -1,5 +1,5 @@
 """Examples in the documentation run: every ```python block of README.md and docs/*.md, and the
-doctests of the public modules."""
+doctests of the public modules; docs/architecture.md's module table lists every module."""
 
 import doctest
 import re
@@ -31,3 +31,22 @@ def test_there_are_examples():
 def test_doctests(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert tried > 0 and failures == 0
+
+
+def _architecture_modules() -> list[str]:
+    """The first column of the module table of docs/architecture.md ("## Modules"): one row per
+    module, written as a path under src/, e.g. `vbident/simulate.py`."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    section = re.search(r"^## Modules\n(.*?)(?=^## )", text, flags=re.S | re.M)
+    assert section, "docs/architecture.md has no '## Modules' section"
+    return re.findall(r"^\|\s*`(vbident/[^`]+\.py)`\s*\|", section.group(1), flags=re.M)
+
+
+def test_architecture_lists_every_module():
+    rows = _architecture_modules()
+    modules = {p.relative_to(ROOT / "src").as_posix() for p in (ROOT / "src" / "vbident").rglob("*.py")}
+    missing = sorted(modules - set(rows))
+    assert not missing, f"modules without a row in docs/architecture.md's module table: {missing}"
+    stale = sorted(set(rows) - modules)
+    assert not stale, f"rows of docs/architecture.md's module table for modules that do not exist: {stale}"
+    assert len(rows) == len(set(rows)), "a module has two rows in docs/architecture.md's module table"

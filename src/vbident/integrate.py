@@ -16,9 +16,10 @@ coupling matrices C_b-b, C_b-v, C_v-b, K_b-vb, K_b-cb, K_b-v, K_v-b, K_v-cb and 
 F_b-r, F_b-cr, F_v-r, F_v-cr of Eq. 24-25; the kernels never form them because the coupling is
 low rank (one row and column per wheel).
 
-Two integrators, both compiled with numba and parallel over the batch:
+Three integrators, all compiled with numba and parallel over the batch (the default is
+``exact``, :func:`exact_kernel`, whose step is documented there and in docs/model.md):
 
-* ``newmark`` (default): Newmark average acceleration (beta = 1/4, gamma = 1/2) on the fully
+* ``newmark``: Newmark average acceleration (beta = 1/4, gamma = 1/2) on the fully
   coupled system, unconditionally stable for any mode set, second order. Each step is solved
   exactly by condensing onto the contact forces: the modal and vehicle accelerations are affine
   in the unknown forces F (n_c of them), so the implicit step reduces to an n_c x n_c system
@@ -29,7 +30,7 @@ Two integrators, both compiled with numba and parallel over the batch:
   the right-hand side. Explicit, so its internal step must resolve the highest frequency of the
   coupled system; :func:`vbident.interaction.rk4_stable_step` chooses it.
 
-Both write outputs every ``out_every`` internal steps, so the output sample interval is the
+All write outputs every ``out_every`` internal steps, so the output sample interval is the
 scenario's ``dt`` whatever the internal step.
 
 The Newmark kernel is compiled with the fast-math flags ``reassoc``, ``contract`` and ``arcp``

@@ -3,7 +3,9 @@
 A bridge enters the coupled vehicle-bridge equations only through
 
 * its natural circular frequencies ``omega`` (rad/s) and modal damping ratios ``zeta``
-  (Eq. 8: ``xi'' + 2 omega zeta xi' + omega^2 xi = Phi^T F``), and
+  (Eq. 8: ``xi'' + 2 omega zeta xi' + omega^2 xi = p``, the modal force ``p = -N^T F`` with
+  ``N`` the shapes at the contact points and ``F`` the contact forces, compressive positive,
+  displacements positive up: the sign convention of docs/architecture.md), and
 * the mass-normalised vertical mode shapes ``Phi`` (``Phi^T M Phi = I``) evaluated at the
   moving contact points, together with their x-derivative (the convective term
   ``d[N_b]/dx * V`` of Eq. 18), and the bottom longitudinal strain shapes at strain stations.
@@ -340,7 +342,8 @@ class ModalBridge:
         return np.einsum("pa,pam->pm", wt, src[nodes])
 
     def shapes_at(self, x, y) -> np.ndarray:
-        """Mode shapes ``Phi_i(x, y)`` at points, shape (points, modes); zero off the bridge."""
+        """Mode shapes ``Phi_i(x, y)`` (vertical, positive up) at points, shape (points, modes);
+        zero off the bridge."""
         return self._evaluate(x, y, "shape")
 
     def slopes_at(self, x, y) -> np.ndarray:
