@@ -326,7 +326,7 @@ def test_the_scenario_can_set_the_local_start_and_the_noise_target(tmp_path):
     base = Path(vbident.__file__).parent / "examples" / "paper_identify.toml"
     text = base.read_text().replace("[identify]\n", "[identify]\nlocal_start = true\nnoise_target = 1.2\n", 1)
     (tmp_path / "s.toml").write_text(text)
-    st = load_scenario(tmp_path / "s.toml").spec.identify.settings()
+    st = load_scenario(tmp_path / "s.toml").identification.settings()
     assert st.local_start and st.noise_target == 1.2
     (tmp_path / "bad.toml").write_text(text.replace("noise_target = 1.2", "noise_target = -1"))
     with pytest.raises(ScenarioError, match="noise_target"):

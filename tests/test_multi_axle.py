@@ -233,11 +233,11 @@ def test_scenario_takes_per_axle_lists_and_indexed_identification(tmp_path):
     path.write_text(SCEN)
     built = load_scenario(path)
     v = built.vehicles[0]
-    assert v.params["k_susp[3]"] == 1e6 and v.params["c_susp[2]"] == 0.0 and len(v.spec.wheels) == 3
+    assert v.params["k_susp[3]"] == 1e6 and v.params["c_susp[2]"] == 0.0 and len(v.definition.wheels) == 3
     assert built.spec.identify.parameters[0].name == "k_susp[3]"
     path.write_text(SCEN.replace('model = "rigid_truck"', 'model = "tractor_semitrailer"').split("body_mass")[0]
                     + SCEN.split("k_tyre = [1.75e6, 3.5e6, 3.5e6]\n")[1].replace('"k_susp[3]"', '"k_susp[5]"'))
-    assert len(load_scenario(path).vehicles[0].spec.wheels) == 5            # the default 3-S2
+    assert len(load_scenario(path).vehicles[0].definition.wheels) == 5            # the default 3-S2
 
 
 @pytest.mark.parametrize("old, new, match", [

@@ -120,3 +120,41 @@ def test_a_sensor_gain_scales_its_reading_and_is_validated():
     assert np.allclose(b[0], 1.05 * a[0], rtol=1e-12, atol=0) and np.allclose(b[1], 0.9 * a[1], rtol=1e-12, atol=0)
     with pytest.raises(ValueError, match="gain must be > 0"):
         Sensor("d", "displacement", 1.0, gain=0.0)
+
+
+def test_every_road_has_the_one_road_interface(tmp_path):
+    """Road: elevation, slope, bandwidth and tabulated on every road class, so the simulator
+    calls them without asking what it was given."""
+    from vbident.interaction import contact_geometry
+    from vbident.road import FeatureRoad, Road, RoadFeature, SmoothRoad
+    from vbident import BeamBridge
+    harmonic = iso8608_road(64e-6, seed=2)
+    profile = ProfileRoad(np.linspace(-20.0, 60.0, 81), 1e-3 * np.sin(np.linspace(-20.0, 60.0, 81)))
+    bump = RoadFeature("bump", x=5.0, height=0.01, length=1.0)
+    roads = [SmoothRoad(), harmonic, profile, FeatureRoad(harmonic, [bump]), FeatureRoad(profile, [bump])]
+    x = np.linspace(-5.0, 30.0, 701)
+    for road in roads:
+        assert isinstance(road, Road)
+        tab = road.tabulated(-5.0, 30.0)
+        assert isinstance(tab, Road) and isinstance(road.bandwidth, float)
+        np.testing.assert_allclose(tab.elevation(x), road.elevation(x), atol=1e-9)
+        np.testing.assert_allclose(tab.slope(x), road.slope(x), atol=1e-6)
+    assert roads[0].tabulated(0.0, 1.0) is roads[0] and profile.tabulated(0.0, 1.0) is profile
+    assert harmonic.tabulated(0.0, 1.0).bandwidth == harmonic.bandwidth == pytest.approx(4.0, rel=1e-2)
+    assert roads[3].bandwidth == max(harmonic.bandwidth, 2.0)
+
+    class Plain(Road):                       # a road of one's own: the base class's tabulated is itself
+        def elevation(self, x):
+            return 0.001 * np.asarray(x, dtype=float)
+
+        def slope(self, x):
+            return np.full_like(np.asarray(x, dtype=float), 0.001)
+
+    plain = Plain()
+    assert plain.tabulated(0.0, 10.0) is plain and plain.bandwidth == 0.0
+    X = np.linspace(0.0, 25.0, 11)[None, :, None]
+    geo = contact_geometry(BeamBridge(25.0, 2.87e9, 2.9, 2303.0, modes=2), FeatureRoad(plain, [bump]),
+                           X, np.full_like(X, 10.0), np.zeros((1, 1)))
+    np.testing.assert_allclose(geo.r[0, :, 0], 0.001 * X[0, :, 0] + bump.elevation(X[0, :, 0]))
+    with pytest.raises(NotImplementedError):
+        Road().elevation(0.0)

@@ -591,3 +591,40 @@ def test_sensor_gain_must_be_positive(example, value):
     example["sensors"][0]["gain"] = value
     msg = validation_error(example)
     assert_parts(msg, "sensors[0].gain", "greater than 0")
+
+
+# ----------------------------------------------------------------------------- the built scenario's API
+def test_the_built_scenario_answers_without_its_pydantic_tables(example, tmp_path):
+    """dt, identification, road_class: what the command line, the monitor and the traffic
+    generator read (no ``built.spec.simulation`` / ``built.spec.identify`` outside scenario.py)."""
+    from vbident.identify import Parameter, PosteriorSettings, Settings
+    built = build_scenario(validate_scenario(example, SOURCE), tmp_path, SOURCE)
+    assert built.dt == example["simulation"]["dt"] == built.crossing().dt
+    assert built.identification is None and built.road_class == "smooth"
+    example["road"] = {"kind": "iso8608", "class": "B", "seed": 3}
+    example["identify"] = {"sensors": ["mid_d", "mid_e"], "seed": 4, "population": 10,
+                           "parameters": [{"vehicle": 0, "name": "mass", "lower": 1000.0, "upper": 9000.0}]}
+    built = build_scenario(validate_scenario(example, SOURCE), tmp_path, SOURCE)
+    ident = built.identification
+    assert built.road_class == "B"
+    assert ident.sensors == ["mid_d", "mid_e"]
+    assert ident.parameter_list() == [Parameter(0, "mass", 1000.0, 9000.0)]
+    st = ident.settings()
+    assert isinstance(st, Settings) and st.seed == 4 and st.population == 10
+    assert ident.settings(seed=9, optimizer=None).seed == 9                      # None: not overridden
+    assert ident.posterior_settings() is None
+    post = ident.posterior_settings(enabled=True, seed=None)
+    assert isinstance(post, PosteriorSettings) and post.seed == 4
+    assert ident.keys_given == {"sensors", "seed", "population", "parameters"}
+    example["road"] = {"kind": "iso8608", "roughness": 2e-5, "seed": 3}
+    assert build_scenario(validate_scenario(example, SOURCE), tmp_path, SOURCE).road_class == "Gd=2e-05"
+
+
+def test_one_did_you_mean_for_scenarios_and_event_files():
+    import vbident.monitor.events as events
+    import vbident.scenario as scenario
+    from vbident.errors import did_you_mean
+    assert scenario.did_you_mean is did_you_mean and events.did_you_mean is did_you_mean
+    assert did_you_mean("lenght", ["length", "modes"]) == "; did you mean 'length'?"
+    assert did_you_mean("zzz", ["length"]) == ""
+    assert did_you_mean(3, ["length"]) == "" and did_you_mean("l" * 101, ["l" * 101]) == ""

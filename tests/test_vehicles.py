@@ -1,9 +1,10 @@
 """Vehicle models: matrices against hand derivations, static splits, crossings against
 closed forms and independent computations, variable speed, roll, lift-off per wheel."""
 
+import re
+
 import numpy as np
 import pytest
-import scipy.linalg as sl
 
 from tests import reference as ref
 from tests.test_beam_physics import soft_force_vehicle
@@ -312,3 +313,122 @@ def test_speed_profile_file_in_a_scenario(tmp_path):
     p.write_text(base.format(kin='speed_profile="x.csv"'))
     with pytest.raises(ScenarioError, match="speed profile ends"):
         load_scenario(p)
+
+
+# ---------------------------------------------------------------------------- one home per rule
+def test_one_sign_rule_for_a_vehicle_a_scenario_and_a_batch():
+    """VehicleModel.sign_rule is the rule: Vehicle, the scenario's validator (problems) and the
+    simulator's batch check say the same about the same parameter."""
+    from vbident.vehicles import breaks_sign
+    m = MODELS["two_axle_3d"]
+    assert [m.sign_rule(n) for n in ("body_mass", "c_susp_front", "cg_shift", "speed", "x0", "y", "acceleration")] \
+        == ["> 0", ">= 0", None, "> 0", None, None, None]
+    assert breaks_sign("> 0", 0.0) and not breaks_sign(">= 0", 0.0) and breaks_sign(">= 0", [1.0, -1e-9])
+    assert breaks_sign("> 0", np.nan) and not breaks_sign(None, -5.0)
+    assert m.problems({"body_mass": 0.0}) == ["body_mass: must be > 0, got 0.0"]
+    assert m.problems({"c_susp_front": -1.0}) == ["c_susp_front: must be >= 0, got -1.0"]
+    assert m.problems({"cg_shift": -1.0}) == []
+    with pytest.raises(ValueError, match="c_susp_front: must be >= 0, got -1.0"):
+        Vehicle("two_axle_3d", {"c_susp_front": -1.0}, speed=10.0)
+    for bad in (0.0, -1.0, np.inf, np.nan):
+        with pytest.raises(ValueError, match="speed must be > 0"):
+            Vehicle("sdof", {"mass": 1.0, "stiffness": 1.0}, speed=bad)
+    cr = Crossing(BeamBridge(**YY, modes=2), [Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6}, speed=20.0)],
+                  [Sensor("m", "displacement", 12.5)], dt=0.01)
+    with pytest.raises(ValueError, match="vehicle 0 parameter 'mass' must be > 0"):
+        cr.simulate([[0.0]], names=[(0, "mass")])
+    with pytest.raises(ValueError, match="vehicle 0 parameter 'damping' must be >= 0"):
+        cr.simulate([[-1.0]], names=[(0, "damping")])
+    with pytest.raises(ValueError, match="vehicle 0 parameter 'speed' must be > 0"):
+        cr.simulate([[0.0]], names=[(0, "speed")])
+    assert np.isfinite(cr.simulate([[-3.0]], names=[(0, "x0")]).responses).all()     # x0: any value
+
+
+def test_one_speed_profile_rule_with_the_messages_of_each_reader(tmp_path):
+    from vbident.errors import DataFileError
+    from vbident.scenario import read_speed_profile
+    from vbident.vehicles import speed_profile_problem
+    assert speed_profile_problem([0.0, 1.0], [1.0, 2.0]) is None
+    assert speed_profile_problem([0.0], [1.0])[0] == "pairs"
+    assert speed_profile_problem([0.0, np.nan], [1.0, 1.0])[0] == "finite"
+    assert speed_profile_problem([0.0, 0.0], [1.0, 1.0])[0] == "increasing"
+    assert speed_profile_problem([0.0, 1.0], [1.0, -2.0]) == ("speed", -2.0)
+    assert speed_profile_problem([0.5, 1.0], [1.0, 2.0]) == ("start", 0.5)
+    sdof = {"mass": 1.0, "stiffness": 1.0}
+    num = r"(np\.float64\()?{}\)?"                 # a NumPy scalar's repr, with or without its type
+    for (t, v), msg in [(([0.0], [1.0]), r"speed_profile needs at least 2 \(time, speed\) pairs"),
+                        (([0.0, np.inf], [1.0, 1.0]), "speed_profile: time and speed must be finite"),
+                        (([0.0, 0.0], [1.0, 1.0]), "speed_profile: time must be strictly increasing"),
+                        (([0.0, 1.0], [1.0, -2.0]), "speed_profile: speed must be >= 0, got " + num.format("-2\\.0")),
+                        (([0.5, 1.0], [1.0, 2.0]), "speed_profile must start at t <= 0, starts at " + num.format("0\\.5"))]:
+        with pytest.raises(ValueError) as exc:
+            Vehicle("sdof", sdof, speed=1.0, speed_profile=(np.array(t), np.array(v)))
+        assert re.fullmatch(msg, str(exc.value)), str(exc.value)
+    (tmp_path / "neg.csv").write_text("time,speed\n0,1\n1,-2\n")
+    (tmp_path / "late.csv").write_text("time,speed\n0.5,1\n1,2\n")
+    with pytest.raises(DataFileError, match="neg.csv': column 'speed' must be >= 0, got " + num.format("-2\\.0") + "$"):
+        read_speed_profile(tmp_path / "neg.csv")
+    with pytest.raises(DataFileError, match="late.csv': must start at time <= 0, starts at " + num.format("0\\.5") + "$"):
+        read_speed_profile(tmp_path / "late.csv")
+
+
+def test_the_time_to_leave_is_one_rule_for_the_duration_and_the_checks():
+    from vbident.interaction import Motion
+    from vbident.simulate import time_to_leave
+    truck = Vehicle("three_axle_3d", {}, speed=12.0, x0=-3.0, acceleration=0.5)
+    bridge = BeamBridge(**YY, modes=2)
+    rear = truck.wheel_offsets()[0].min()
+    t = time_to_leave(truck, bridge.x_end)
+    assert Motion(-3.0, 12.0, 0.5).at(np.array([t]))[0][0] + rear == pytest.approx(bridge.x_end, abs=1e-9)
+    assert Crossing(bridge, [truck], [Sensor("m", "displacement", 12.5)], dt=0.01).duration == t
+    assert time_to_leave(Vehicle("sdof", {"mass": 1.0, "stiffness": 1.0}, speed=1.0, acceleration=-1.0), 25.0) == np.inf
+
+
+# ---------------------------------------------------------------------------- axles and masses
+@pytest.mark.parametrize("model, params, axles", [
+    ("sdof", {"mass": 1.0, "stiffness": 1.0}, [0.0]),
+    ("quarter_car", dict(sprung_mass=1.0, unsprung_mass=1.0, k_susp=1.0, k_tyre=1.0), [0.0]),
+    ("half_car", HALF_CAR, [0.0, -4.0]),
+    ("two_axle_3d", {}, [0.0, -6.25]),
+    ("three_axle_3d", {}, [0.0, -5.65, -6.85]),
+    ("rigid_truck", {}, [0.0, -1.9, -5.9, -7.25]),
+    ("tractor_semitrailer", {}, [0.0, -4.6, -5.9, -15.35, -16.65]),   # pin 5.0 m, trailer axles 10.35 m behind it
+])
+def test_every_model_knows_its_axles(model, params, axles):
+    from vbident.monitor.bwim import vehicle_axles
+    v = Vehicle(model, params, speed=10.0)
+    np.testing.assert_allclose(v.axles(), axles, atol=1e-9)
+    assert v.axle_count == len(axles) == len(v.definition.axles(v.params))
+    np.testing.assert_allclose(v.axle_spacings(), -np.diff(axles), atol=1e-9)
+    of = v.definition.wheel_axles(v.params)
+    assert of.shape == (len(v.definition.wheels),) and set(of) == set(range(len(axles)))
+    np.testing.assert_allclose(v.wheel_offsets()[0], np.asarray(axles)[of], atol=1e-9)
+    loads = v.static_axle_loads()
+    assert loads.sum() == pytest.approx(v.gross_weight(), rel=1e-9)
+    spacings, loads_b = vehicle_axles(v)                     # the B-WIM helper is the same thing
+    np.testing.assert_array_equal(spacings, v.axle_spacings())
+    np.testing.assert_array_equal(loads_b, loads)
+    m = v.definition
+    assert m.masses and set(m.masses) <= set(m.parameters)
+    scaled = {**v.params, **{k: 1.5 * v.params[k] for k in m.masses}}      # the masses make the weight
+    assert m.gross_weight(scaled) == pytest.approx(1.5 * v.gross_weight(), rel=1e-12)
+
+
+def test_the_three_axle_geometry_is_solved_on_first_use_not_at_import():
+    import subprocess
+    import sys
+    code = ("import vbident.vehicles as v\n"
+            "assert v._tandem_geometry.cache_info().currsize == 0, 'solved at import'\n"
+            "names = v.MODEL_NAMES; assert 'three_axle_3d' in v.MODELS and 'three_axle_3d' in names\n"
+            "assert v._tandem_geometry.cache_info().currsize == 0, 'solved by a membership test'\n"
+            "p = v.MODELS['three_axle_3d'].parameters\n"
+            "assert v._tandem_geometry.cache_info().currsize == 1\n"
+            "print(repr(p['a_front']), repr(p['a_rear']))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    a_front, a_rear = (float(x) for x in out.stdout.split())
+    assert a_front + a_rear == pytest.approx(6.25, abs=1e-12)
+    loads = Vehicle("three_axle_3d", {}, speed=1.0).static_wheel_loads()
+    assert loads[:2].sum() / loads.sum() == pytest.approx(80.0 / 271.2, abs=1e-10)    # Section 5.2's split
+    assert MODELS["three_axle_3d"] is MODELS["three_axle_3d"]                       # built once
+    assert list(MODELS)[:5] == ["sdof", "quarter_car", "half_car", "two_axle_3d", "three_axle_3d"]

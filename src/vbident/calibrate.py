@@ -710,7 +710,7 @@ def scenario_runs(built, source: str) -> tuple[list[Run], list[str], list[str]]:
         duration = r.duration if r.duration is not None else measured_time_span(path)[1]
         try:
             cr = Crossing(built.bridge, vehicles, built.sensors, built.road,
-                          dt=built.spec.simulation.dt, duration=duration, **built.integration())
+                          dt=built.dt, duration=duration, **built.integration())
         except ValueError as exc:
             raise ScenarioError(f"{source}: calibrate.runs[{k}]: {exc}") from None
         with warnings.catch_warnings(record=True) as caught:

@@ -15,3 +15,14 @@ class ScenarioError(VbidentError):
 
 class DataFileError(VbidentError):
     """A data file (modal file, road profile, measured responses) is invalid."""
+
+
+def did_you_mean(word, options) -> str:
+    """``"; did you mean 'x'?"`` naming the option closest to ``word`` (difflib, cutoff 0.6), or
+    ``""`` when none is close (or ``word`` is not a string, or longer than 100 characters): the
+    suggestion every "unknown key" message of a scenario or an event file ends with."""
+    import difflib
+    if not isinstance(word, str) or len(word) > 100:
+        return ""
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""

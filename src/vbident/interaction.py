@@ -153,17 +153,30 @@ class Motion:
 
 
 def contact_geometry(bridge, road, X: np.ndarray, V: np.ndarray, y: np.ndarray) -> ContactGeometry:
-    """Shapes and road at each wheel for each of G kinematic cases.
+    """Shapes and road at each wheel for each of G kinematic cases (Eq. 12-18).
 
-    ``X, V`` (G, T, nc): position and speed of each wheel's contact point at each time;
-    ``y`` (G, nc): its lateral position.
+    Parameters
+    ----------
+    bridge : Bridge
+        Any bridge model: its ``shapes_at`` and ``slopes_at`` give N and N' under the wheels.
+    road : Road
+        The road profile: elevation r and slope (r' V is the rate under a moving wheel).
+    X, V : ndarray, shape (G, T, nc)
+        Position along the bridge (m) and speed (m/s) of each wheel's contact point at each time.
+    y : ndarray, shape (G, nc)
+        Each wheel's lateral position (m).
+
+    Returns
+    -------
+    ContactGeometry
+        N, dN (G, T, nc, m), V, r, rdot (G, T, nc) and the positions x (G, T, nc).
     """
     G, T, nc = X.shape
     m = bridge.n_modes
     Y = np.broadcast_to(y[:, None, :], X.shape)
     N = bridge.shapes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
     dN = bridge.slopes_at(X.ravel(), Y.ravel()).reshape(G, T, nc, m)
-    if hasattr(road, "tabulated") and X.size:
+    if X.size:
         road = road.tabulated(float(X.min()), float(X.max()))
     r = road.elevation(X)
     rdot = road.slope(X) * V

@@ -93,7 +93,31 @@ def roughness_of_class(name: str) -> float:
     return ISO_CLASSES[key]
 
 
-class SmoothRoad:
+class Road:
+    """What every road offers the simulator: :meth:`elevation` r(x) (m, positive up) and
+    :meth:`slope` dr/dx at positions x (any shape), :attr:`bandwidth` (its highest spatial
+    frequency, cycle/m: it sets the ``exact`` integrator's substeps when an acceleration is
+    measured) and :meth:`tabulated` (the road the simulator evaluates over [lo, hi]: a faster
+    equivalent, or the road itself where tabulating gains nothing)."""
+
+    bandwidth = 0.0
+    """Highest spatial frequency of the profile (cycle/m)."""
+
+    def elevation(self, x) -> np.ndarray:
+        """Elevation r(x) (m, positive up)."""
+        raise NotImplementedError
+
+    def slope(self, x) -> np.ndarray:
+        """Slope dr/dx at x."""
+        raise NotImplementedError
+
+    def tabulated(self, lo: float, hi: float) -> "Road":
+        """The road the simulator evaluates for wheels between x = ``lo`` and ``hi`` (m): this
+        road itself (a road whose exact values are cheap needs no table)."""
+        return self
+
+
+class SmoothRoad(Road):
     """A perfectly smooth road: r = 0 everywhere."""
 
     bandwidth = 0.0
@@ -111,8 +135,9 @@ TABLE_STEP = 0.0025
 
 
 @dataclass(frozen=True)
-class HarmonicRoad:
-    """A sum of cosines ``r(x) = sum A_k cos(2 pi n_k x + theta_k)`` (Eq. 9).
+class HarmonicRoad(Road):
+    """A sum of cosines ``r(x) = sum A_k cos(2 pi n_k x + theta_k)`` (Eq. 9): ``wavenumbers``
+    n_k (cycle/m), ``amplitudes`` A_k (m), ``phases`` theta_k (rad).
 
     :meth:`elevation` and :meth:`slope` sum the cosines exactly. The simulator evaluates the
     road under every wheel at every step for every kinematic case, so it uses
@@ -136,7 +161,7 @@ class HarmonicRoad:
             x = np.arange(lo, hi + TABLE_STEP / 2, TABLE_STEP)
             spline = CubicSpline(x, self.elevation(x))
             self._table["spline"] = (lo, hi, spline, spline.derivative())
-        return _Tabulated(*self._table["spline"][2:])
+        return _Tabulated(*self._table["spline"][2:], bandwidth=self.bandwidth)
 
     def _apply(self, x, fn, scale) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -167,9 +192,10 @@ class HarmonicRoad:
 
 
 @dataclass(frozen=True)
-class _Tabulated:
+class _Tabulated(Road):
     spline: object
     dspline: object
+    bandwidth: float = 0.0
 
     def elevation(self, x):
         return self.spline(np.asarray(x, dtype=float))
@@ -185,7 +211,10 @@ def iso8608_psd(n, roughness: float, n0: float = ISO_N0) -> np.ndarray:
 
 def iso8608_road(roughness: float, *, seed: int, n0: float = ISO_N0, n_min: float = 0.01,
                  n_max: float = 4.0, harmonics: int = 1000) -> HarmonicRoad:
-    """A random ISO 8608 profile with ``Gd(n0) = roughness`` (m^3), see the module docstring."""
+    """A random ISO 8608 profile with ``Gd(n0) = roughness`` (m^3), see the module docstring:
+    ``harmonics`` cosines at the centres of equal bands between ``n_min`` and ``n_max``
+    (cycle/m), random phases from ``seed`` (the same seed gives the same road); ``n0`` is the
+    reference wavenumber at which ``roughness`` is given (ISO: 0.1 cycle/m)."""
     if not roughness > 0:
         raise ValueError(f"roughness must be > 0 (m^3), got {roughness!r}")
     if not 0 < n_min < n_max:
@@ -200,9 +229,10 @@ def iso8608_road(roughness: float, *, seed: int, n0: float = ISO_N0, n_min: floa
     return HarmonicRoad(0.5 * (edges[:-1] + edges[1:]), np.sqrt(2.0 * band), phases)
 
 
-class ProfileRoad:
-    """A measured profile: elevation at stations x (strictly increasing), interpolated by a
-    cubic spline so that the slope is continuous. Asking outside the stations is an error."""
+class ProfileRoad(Road):
+    """A measured profile: ``elevation`` (m) at stations ``x`` (m, strictly increasing),
+    interpolated by a cubic spline so that the slope is continuous. Asking outside the
+    stations is an error. ``source`` names the profile in messages."""
 
     def __init__(self, x, elevation, source: str = "profile"):
         x = np.asarray(x, dtype=float)
@@ -238,7 +268,7 @@ class ProfileRoad:
 
     @classmethod
     def from_csv(cls, path: str | Path) -> "ProfileRoad":
-        """Read a CSV with header ``x,elevation`` (m, m)."""
+        """Read the CSV file at ``path``, header ``x,elevation`` (m, m)."""
         from vbident.csvfiles import read_two_columns
         x, z = read_two_columns(path, ("x", "elevation"), "road profile", min_rows=4)
         return cls(x, z, source=f"road profile {str(path)!r}")
@@ -306,8 +336,8 @@ class RoadFeature:
 
     @classmethod
     def from_dict(cls, data: Mapping, source: str = "road feature") -> "RoadFeature":
-        """A feature from a mapping with exactly the keys ``kind, x, height, length`` (e.g. a
-        TOML table); ``source`` prefixes the message of a missing or unknown key."""
+        """A feature from ``data``, a mapping with exactly the keys ``kind, x, height, length``
+        (e.g. a TOML table); ``source`` prefixes the message of a missing or unknown key."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: expected a table with keys {', '.join(FEATURE_FIELDS)}, "
                              f"got {data!r}")
@@ -393,7 +423,7 @@ def _describe(road) -> str:
     return repr(road)
 
 
-class FeatureRoad:
+class FeatureRoad(Road):
     """A base road with deterministic features added: ``r = r_base + sum_f r_f``.
 
     Parameters
@@ -436,8 +466,7 @@ class FeatureRoad:
     def tabulated(self, lo: float, hi: float) -> "FeatureRoad":
         """The road for the simulator over [lo, hi]: the base tabulated if it can be, plus the
         features exactly."""
-        base = self.base.tabulated(lo, hi) if hasattr(self.base, "tabulated") else self.base
-        return FeatureRoad(base, self.features)
+        return FeatureRoad(self.base.tabulated(lo, hi), self.features)
 
     @property
     def feature_bandwidth(self) -> float:
@@ -447,7 +476,7 @@ class FeatureRoad:
     @property
     def bandwidth(self) -> float:
         """Highest spatial frequency of the road (cycle/m): the base's or the features'."""
-        return max(float(getattr(self.base, "bandwidth", 0.0)), self.feature_bandwidth)
+        return max(float(self.base.bandwidth), self.feature_bandwidth)
 
     def __repr__(self) -> str:
         feats = ", ".join(repr(f) for f in self.features)

@@ -14,7 +14,6 @@ value out of range, a sensor or route off the deck, a file that cannot be read -
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -26,23 +25,19 @@ from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_valid
                       model_validator)
 
 from vbident.bridge import BeamBridge, ContinuousBeamBridge, read_modal_npz
-from vbident.errors import DataFileError, ScenarioError
+from vbident.errors import DataFileError, ScenarioError, did_you_mean
 from vbident.road import (ISO_N0, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road, roughness_of_class,
                           with_features)
 from vbident.sensors import Sensor
 from vbident.interaction import Motion
-from vbident.simulate import QUASI_STATIC_ABOVE, Crossing
-from vbident.vehicles import FAMILIES, KINEMATIC_PARAMETERS, MODEL_NAMES, Vehicle, resolve_model
+from vbident.simulate import QUASI_STATIC_ABOVE, Crossing, time_to_leave
+from vbident.vehicles import (FAMILIES, KINEMATIC_PARAMETERS, MODEL_NAMES, Vehicle, resolve_model,
+                              speed_profile_problem)
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 PosInt = Annotated[int, Field(ge=1)]
-
-
-def _did_you_mean(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 class _Section(BaseModel):
@@ -58,7 +53,7 @@ class _Section(BaseModel):
             allowed = {f.alias or n for n, f in cls.model_fields.items()}
             for key in data:
                 if key not in allowed:
-                    raise ValueError(f"unknown key {key!r}{_did_you_mean(str(key), allowed)} "
+                    raise ValueError(f"unknown key {key!r}{did_you_mean(str(key), allowed)} "
                                      f"(allowed: {', '.join(sorted(allowed))})")
         return data
 
@@ -247,7 +242,7 @@ class VehicleSpec(BaseModel):
         if model is None:
             return data                      # pydantic reports the missing key
         if not isinstance(model, str) or model not in MODEL_NAMES:
-            raise ValueError(f"model: {model!r} is not a vehicle model{_did_you_mean(str(model), MODEL_NAMES)} "
+            raise ValueError(f"model: {model!r} is not a vehicle model{did_you_mean(str(model), MODEL_NAMES)} "
                              f"(allowed: {', '.join(MODEL_NAMES)})")
         common = {"model", "label", "speed_profile"} | set(KINEMATIC_PARAMETERS)
         given = {k: v for k, v in data.items() if k not in common}
@@ -261,22 +256,22 @@ class VehicleSpec(BaseModel):
                         errors.append(f"{key}: must be a list of numbers (one per axle, front first), got {value!r}")
             if errors:
                 raise ValueError("; ".join(errors))
-        spec, flat = resolve_model(model, given)
-        shown = list(family.scalars) + list(family.arrays) if family is not None else list(spec.parameters)
-        allowed = set(spec.parameters)
+        vmodel, flat = resolve_model(model, given)
+        shown = list(family.scalars) + list(family.arrays) if family is not None else list(vmodel.parameters)
+        allowed = set(vmodel.parameters)
         for key, value in flat.items():
             if key not in allowed:
-                errors.append(f"unknown key {key!r}{_did_you_mean(str(key), set(shown) | common)} "
+                errors.append(f"unknown key {key!r}{did_you_mean(str(key), set(shown) | common)} "
                               f"(a {model!r} vehicle takes: {', '.join(shown + sorted(common))})")
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 errors.append(f"{key}: must be a number, got {value!r}")
         if not errors:
             # the given values and the defaults (the geometry rules run only when nothing is missing)
-            known = {k: float(flat[k]) if k in flat else d for k, d in spec.parameters.items()
+            known = {k: float(flat[k]) if k in flat else d for k, d in vmodel.parameters.items()
                      if k in flat or d is not None}
-            errors.extend(spec.problems(known))
-            missing = dict.fromkeys(k.split("[")[0] for k in spec.parameters if k not in known)
-            axles = len(spec.wheels)
+            errors.extend(vmodel.problems(known))
+            missing = dict.fromkeys(k.split("[")[0] for k in vmodel.parameters if k not in known)
+            axles = len(vmodel.wheels)
             errors.extend(f"{key}: missing (a {model!r} vehicle needs {key!r}"
                           + (f", one value per axle: {axles})" if family is not None and key in family.arrays else ")")
                           for key in missing)
@@ -477,7 +472,7 @@ class CalibrateSpec(_Section):
         from vbident.calibrate import UPDATE_ITEMS
         for item in v:
             if item not in UPDATE_ITEMS and not item.startswith("fe:"):
-                raise ValueError(f"{item!r} is not an update item{_did_you_mean(item, UPDATE_ITEMS)} (allowed: "
+                raise ValueError(f"{item!r} is not an update item{did_you_mean(item, UPDATE_ITEMS)} (allowed: "
                                  f"{', '.join(UPDATE_ITEMS)}, or fe:<input> of a slab or girder model)")
         return v
 
@@ -542,7 +537,7 @@ def _format_error(err: dict) -> str:
         ctx = err.get("ctx", {})
         tags = [t.strip(" '") for t in str(ctx.get("expected_tags", "")).split(",")]
         return (f"{loc}.{ctx.get('discriminator', 'kind').strip(chr(39))}: {ctx.get('tag')!r} is not allowed"
-                f"{_did_you_mean(str(ctx.get('tag')), tags)} (allowed: {', '.join(tags)})")
+                f"{did_you_mean(str(ctx.get('tag')), tags)} (allowed: {', '.join(tags)})")
     if typ == "union_tag_not_found":
         return f"{loc}.kind: missing (say which kind, e.g. kind = \"beam\")"
     if typ == "missing":
@@ -570,6 +565,38 @@ def validate_scenario(data: dict, source: str = "scenario") -> ScenarioSpec:
 
 # ---------------------------------------------------------------------------- built objects
 @dataclass(frozen=True)
+class Identification:
+    """A scenario's ``[identify]`` table as its users need it (the command line, the monitor):
+    the channels, the parameters, the settings; the pydantic table stays in this module."""
+
+    _table: IdentifySpec
+
+    @property
+    def sensors(self) -> list[str]:
+        """The channels (sensor names) identified from, in the table's order."""
+        return list(self._table.sensors)
+
+    def parameter_list(self) -> list:
+        """The parameters as :class:`vbident.identify.Parameter` (vehicle index, name, bounds...)."""
+        return self._table.parameter_list()
+
+    def settings(self, **overrides):
+        """:class:`vbident.identify.Settings` from the table; ``overrides`` that are not None
+        replace its keys (the command line's ``--optimizer``, ``--seed``)."""
+        return self._table.settings(**overrides)
+
+    def posterior_settings(self, enabled: bool | None = None, seed: int | None = None):
+        """:class:`vbident.identify.PosteriorSettings` when the posterior is asked for, else None
+        (``enabled``, ``seed``: the command line's overrides, see :meth:`IdentifySpec.posterior_settings`)."""
+        return self._table.posterior_settings(enabled=enabled, seed=seed)
+
+    @property
+    def keys_given(self) -> frozenset[str]:
+        """The keys the scenario's ``[identify]`` table sets itself (the others take defaults)."""
+        return frozenset(self._table.model_fields_set)
+
+
+@dataclass(frozen=True)
 class BuiltScenario:
     """The objects a scenario describes."""
 
@@ -589,10 +616,30 @@ class BuiltScenario:
         sim = self.spec.simulation
         return dict(integrator=sim.integrator, substeps=sim.substeps, quasi_static_above=sim.quasi_static_above)
 
+    @property
+    def dt(self) -> float:
+        """The output sample interval ``[simulation] dt`` (s): every crossing built from the
+        scenario (its own, the monitor's, the traffic generator's) samples at it."""
+        return self.spec.simulation.dt
+
+    @property
+    def identification(self) -> Identification | None:
+        """The ``[identify]`` table (:class:`Identification`), or None when the scenario has none."""
+        return None if self.spec.identify is None else Identification(self.spec.identify)
+
+    @property
+    def road_class(self) -> str:
+        """What the ``[road]`` table says of the surface: its ISO 8608 class (``"Gd=<roughness>"``
+        when given by roughness) for an ISO road, else its kind (smooth, profile)."""
+        road = self.spec.road
+        if road.kind == "iso8608":
+            return road.road_class or f"Gd={road.roughness:g}"
+        return road.kind
+
     def crossing(self) -> Crossing:
         sim = self.spec.simulation
         try:
-            return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=sim.dt,
+            return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=self.dt,
                             duration=sim.duration, **self.integration())
         except (ValueError, DataFileError) as exc:
             raise ScenarioError(f"{self.source}: {exc}") from None
@@ -621,7 +668,7 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
     if sim.duration is not None:
         duration = sim.duration
     else:
-        leave = [m.time_to_reach(x_end - (r - v.x0)) for m, r, v in zip(motions, rear, built.vehicles)]
+        leave = [time_to_leave(v, x_end) for v in built.vehicles]
         for i, t in enumerate(leave):
             if not np.isfinite(t):
                 problems.append(f"{src}: vehicles[{i}]: the vehicle stops (or its speed profile ends) before "
@@ -745,10 +792,12 @@ def read_speed_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
     t <= 0, speeds >= 0."""
     from vbident.csvfiles import read_two_columns
     t, v = read_two_columns(path, ("time", "speed"), "speed profile")
-    if np.any(v < 0):
-        raise DataFileError(f"speed profile {str(path)!r}: column 'speed' must be >= 0, got {v.min()!r}")
-    if t[0] > 0:
-        raise DataFileError(f"speed profile {str(path)!r}: must start at time <= 0, starts at {t[0]!r}")
+    problem = speed_profile_problem(t, v)        # the file's pairs, finite, increasing: read_two_columns
+    if problem is not None:
+        rule, value = problem
+        what = {"speed": f"column 'speed' must be >= 0, got {value!r}",
+                "start": f"must start at time <= 0, starts at {value!r}"}.get(rule, rule)
+        raise DataFileError(f"speed profile {str(path)!r}: {what}")
     return t, v
 
 
@@ -788,10 +837,10 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
             problems.append(f"{source}: vehicles[{i}]: {exc}")
             continue
         dy = vehicles[-1].wheel_offsets()[1]
-        for j, wheel in enumerate(vehicles[-1].spec.wheels):
+        for j, wheel in enumerate(vehicles[-1].definition.wheels):
             wy = v.y + float(dy[j])
             for p in _check_on_deck(bridge, source, f"vehicles[{i}]", None, wy):
-                problems.append(p + (f" for wheel {wheel!r}" if len(vehicles[-1].spec.wheels) > 1 else ""))
+                problems.append(p + (f" for wheel {wheel!r}" if len(vehicles[-1].definition.wheels) > 1 else ""))
     names = set()
     sensors = []
     for s, sen in enumerate(spec.sensors):
@@ -808,7 +857,7 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
         for k, name in enumerate(spec.identify.sensors):
             if name not in names:
                 problems.append(f"{source}: identify.sensors[{k}]: {name!r} is not a sensor"
-                                f"{_did_you_mean(name, names)} (sensors: {', '.join(sorted(names))})")
+                                f"{did_you_mean(name, names)} (sensors: {', '.join(sorted(names))})")
         for k, p in enumerate(spec.identify.parameters):
             if p.vehicle >= len(spec.vehicles):
                 problems.append(f"{source}: identify.parameters[{k}].vehicle: {p.vehicle} but there "
@@ -817,7 +866,7 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
                 allowed = vehicles[p.vehicle].parameter_names
                 if p.name not in allowed:
                     problems.append(f"{source}: identify.parameters[{k}].name: {p.name!r} is not a "
-                                    f"parameter of vehicle {p.vehicle}{_did_you_mean(p.name, allowed)} "
+                                    f"parameter of vehicle {p.vehicle}{did_you_mean(p.name, allowed)} "
                                     f"(allowed: {', '.join(allowed)})")
     if spec.identify is not None and not problems:
         try:
@@ -879,7 +928,8 @@ def load_bridge(path: str | Path):
 
 
 def load_scenario(path: str | Path) -> BuiltScenario:
-    """Read, validate and build a scenario file."""
+    """Read, validate and build the scenario file at ``path`` (TOML, docs/scenario.md); every
+    problem is a :class:`~vbident.errors.ScenarioError` naming the key."""
     path = Path(path)
     source = str(path)
     data = _read_toml(path)

@@ -31,7 +31,7 @@ from vbident.interaction import (ContactGeometry, Motion, contact_geometry, rk4_
                                  stack_vehicles, static_equilibrium)
 from vbident.road import SmoothRoad
 from vbident.sensors import Sensor, sensor_shapes
-from vbident.vehicles import Vehicle
+from vbident.vehicles import KINEMATIC_PARAMETERS, Vehicle, breaks_sign
 
 INTEGRATORS = ("exact", "newmark", "rk4")
 QUASI_STATIC_ABOVE = np.pi
@@ -45,6 +45,22 @@ step: their error is second order in that phase, and it is the acceleration that
 road's high-frequency content; displacement and strain are within 0.05 % with one step)."""
 GEOMETRY_CACHE = 4
 """Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
+
+
+def time_to_leave(vehicle: Vehicle, x_end: float) -> float:
+    """Time (s) at which the rearmost wheel of ``vehicle`` reaches ``x_end`` (the bridge's end):
+    np.inf when it stops (or its speed profile ends) before. The one rule for a crossing's
+    default duration and the scenario's checks."""
+    target = x_end - vehicle.wheel_offsets()[0].min()
+    return Motion(vehicle.x0, vehicle.speed, vehicle.acceleration, vehicle.speed_profile).time_to_reach(target)
+
+
+def _kinematic_rows(vehicles, per, veh) -> np.ndarray:
+    """The packed kinematic rows (B, 4 n_vehicles + 2 nc): ``KINEMATIC_PARAMETERS`` of every
+    vehicle in turn, then each wheel's dx, then each wheel's dy (the layout :meth:`Crossing._kinematics`
+    reads)."""
+    return np.concatenate([np.stack([per[i][n] for n in KINEMATIC_PARAMETERS], axis=1)
+                           for i in range(len(vehicles))] + [veh.dx, veh.dy], axis=1)
 
 
 @dataclass(frozen=True)
@@ -140,9 +156,9 @@ class Crossing:
         self.zeta = np.asarray(bridge.damping_ratios, dtype=float)
         self.Ps, self.is_acc = sensor_shapes(bridge, list(self.sensors))
         self.contact_labels = tuple(f"{v.label or f'v{i}'}.{w}" for i, v in enumerate(self.vehicles)
-                                    for w in v.spec.wheels)
+                                    for w in v.definition.wheels)
         self.dof_labels = tuple(f"{v.label or f'v{i}'}.{d}" for i, v in enumerate(self.vehicles)
-                                for d in v.spec.dofs)
+                                for d in v.definition.dofs)
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
         self._derived: dict = {}
@@ -157,8 +173,7 @@ class Crossing:
         """Time until the rearmost wheel of the last vehicle leaves the bridge."""
         times = []
         for i, v in enumerate(self.vehicles):
-            target = self.bridge.x_end - v.wheel_offsets()[0].min()
-            t = Motion(v.x0, v.speed, v.acceleration, v.speed_profile).time_to_reach(target)
+            t = time_to_leave(v, self.bridge.x_end)
             if not np.isfinite(t):
                 raise ValueError(f"vehicle {i} stops (or its speed profile ends) before it has left the "
                                  f"bridge: give a duration")
@@ -169,17 +184,18 @@ class Crossing:
                     dof_vehicle: np.ndarray, t: np.ndarray):
         """Wheel positions and speeds (G, T, nc), lateral positions (G, nc) and each DOF's
         vehicle acceleration (G, T, nv) for the G distinct kinematic rows
-        [speed, x0, y, acceleration per vehicle | dx per wheel | dy per wheel]."""
+        [KINEMATIC_PARAMETERS per vehicle | dx per wheel | dy per wheel] (:func:`_kinematic_rows`)."""
         G, nv_ = rows.shape[0], len(self.vehicles)
+        nk, col = len(KINEMATIC_PARAMETERS), {n: j for j, n in enumerate(KINEMATIC_PARAMETERS)}
         X = np.empty((G, t.size, nc))
         V = np.empty((G, t.size, nc))
         AX = np.empty((G, t.size, dof_vehicle.size))
-        dx, dy = rows[:, 4 * nv_:4 * nv_ + nc], rows[:, 4 * nv_ + nc:]
-        Y = rows[:, 2:4 * nv_:4][:, wheel_vehicle] + dy
+        dx, dy = rows[:, nk * nv_:nk * nv_ + nc], rows[:, nk * nv_ + nc:]
+        Y = rows[:, col["y"]:nk * nv_:nk][:, wheel_vehicle] + dy
         for g in range(G):
             for i, v in enumerate(self.vehicles):
-                sp, x0, _, acc = rows[g, 4 * i:4 * i + 4]
-                x, vel, a = Motion(x0, sp, acc, v.speed_profile).at(t)
+                k = rows[g, nk * i:nk * i + nk]
+                x, vel, a = Motion(k[col["x0"]], k[col["speed"]], k[col["acceleration"]], v.speed_profile).at(t)
                 w = wheel_vehicle == i
                 X[g][:, w] = x[:, None] + dx[g, w]
                 V[g][:, w] = vel[:, None]
@@ -202,21 +218,35 @@ class Crossing:
     def _vehicle_matrices(self, per):
         mats = []
         for v, p in zip(self.vehicles, per):
-            phys = {n: p[n] for n in v.spec.parameters}
-            mats.append(v.spec.assemble(phys))
+            phys = {n: p[n] for n in v.definition.parameters}
+            mats.append(v.definition.assemble(phys))
         return stack_vehicles(mats)
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, values=None, *, names: Sequence[tuple[int, str]] | None = None,
                  record_states: bool = True, strict: bool = True) -> SimulationResult:
-        """Simulate a batch.
+        """Simulate a batch of crossings that differ in some vehicle parameters.
 
-        ``values`` (B, P) gives, for each batch member, the parameters named in ``names``
-        (``[(vehicle index, parameter name), ...]``); the others keep their nominal values.
-        With ``values=None`` the nominal vehicles are simulated (a batch of one).
-        A member whose static equilibrium has a wheel pulled off the road (possible for a
-        statically indeterminate tandem with extreme parameters) is an error; with
-        ``strict=False`` its responses are NaN instead (an optimiser then discards it).
+        Parameters
+        ----------
+        values : array_like, shape (B, P), optional
+            For each batch member, the values of the parameters named in ``names``; the other
+            parameters keep their nominal values. None: the nominal vehicles (a batch of one).
+        names : sequence of (int, str), optional
+            ``[(vehicle index, parameter name), ...]``, one per column of ``values``; kinematic
+            names (speed, x0, y, acceleration) are allowed.
+        record_states : bool, default True
+            Also return the vehicles' DOF displacements and accelerations.
+        strict : bool, default True
+            A member whose static equilibrium has a wheel pulled off the road (possible for a
+            statically indeterminate tandem with extreme parameters) is an error; with
+            ``strict=False`` its responses are NaN instead (an optimiser then discards it).
+
+        Returns
+        -------
+        SimulationResult
+            ``responses`` (B, S, T) at the sensors, ``contact_forces`` (B, nc, T) (compressive
+            positive), the vehicle states when recorded, the time base and the labels.
         """
         if values is None:
             names = ()
@@ -231,13 +261,11 @@ class Crossing:
         B = values_arr.shape[0]
         per = self._batch_params(values_arr if names else None, names, B)
         for i, p in enumerate(per):
-            spec = self.vehicles[i].spec
+            model = self.vehicles[i].definition
             for n, arr in p.items():
-                if n in spec.positive or n == "speed":
-                    if np.any(arr <= 0):
-                        raise ValueError(f"vehicle {i} parameter {n!r} must be > 0")
-                elif n in spec.parameters and n not in spec.signed and np.any(arr < 0):
-                    raise ValueError(f"vehicle {i} parameter {n!r} must be >= 0")
+                rule = model.sign_rule(n)
+                if breaks_sign(rule, arr):
+                    raise ValueError(f"vehicle {i} parameter {n!r} must be {rule}")
         for i, v in enumerate(self.vehicles):
             if v.speed_profile is not None and any(int(k[0]) == i and k[1] in ("speed", "acceleration")
                                                    for k in names):
@@ -248,8 +276,7 @@ class Crossing:
         nv = veh.M.shape[1]
 
         # distinct kinematics -> one geometry each
-        kin = np.concatenate([np.stack([per[i][n] for n in ("speed", "x0", "y", "acceleration")], axis=1)
-                              for i in range(len(self.vehicles))] + [veh.dx, veh.dy], axis=1)
+        kin = _kinematic_rows(self.vehicles, per, veh)
         uniq, gidx = np.unique(kin, axis=0, return_inverse=True)
         gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
         wv, dv = veh.wheel_vehicle, veh.dof_vehicle
@@ -271,7 +298,7 @@ class Crossing:
             h = rk4_stable_step(self.omega, self.zeta, veh, geometry_on(self.time)[0])
             substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
         if self.integrator == "exact" and substeps is None and bool(np.any(self.is_acc)):
-            n_road = float(getattr(self.road, "bandwidth", 0.0))
+            n_road = float(self.road.bandwidth)
             if n_road > 0:
                 v_max = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
                 substeps = max(1, int(np.ceil(2 * np.pi * n_road * v_max * self.dt / ROAD_PHASE_PER_STEP - 1e-9)))
@@ -394,7 +421,6 @@ class Crossing:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
         per = self._batch_params(None, None, 1)
         veh = self._vehicle_matrices(per)
-        kin = np.concatenate([np.stack([per[i][n] for n in ("speed", "x0", "y", "acceleration")], axis=1)
-                              for i in range(len(self.vehicles))] + [veh.dx, veh.dy], axis=1)
+        kin = _kinematic_rows(self.vehicles, per, veh)
         X, V, Y, _ = self._kinematics(kin, veh.A.shape[1], veh.wheel_vehicle, veh.dof_vehicle, self.time)
         return contact_geometry(self.bridge, self.road, X, V, Y)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import MutableMapping
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -39,7 +40,42 @@ GRAVITY = 9.81
 """Acceleration of gravity (m/s^2) used for every gravity load."""
 
 KINEMATIC_PARAMETERS = ("speed", "x0", "y", "acceleration")
-"""Parameters of every vehicle that set where it is rather than what it is."""
+"""Parameters of every vehicle that set where it is rather than what it is, in this order (also
+the order of a vehicle's columns in the simulator's packed kinematic rows)."""
+
+POSITIVE_KINEMATICS = frozenset({"speed"})
+"""The kinematic parameters that must be > 0 (the others take any finite value)."""
+
+
+def breaks_sign(rule: str | None, values) -> bool:
+    """True when any of ``values`` breaks the sign rule ``rule`` (``"> 0"``, ``">= 0"`` or None:
+    any value) of :meth:`VehicleModel.sign_rule`; NaN breaks every rule but None. The one test of
+    a vehicle parameter's sign, for single values (a scenario, a :class:`Vehicle`) and batches
+    (the simulator)."""
+    if rule is None:
+        return False
+    v = np.asarray(values, dtype=float)
+    return bool(np.any(~(v > 0) if rule == "> 0" else ~(v >= 0)))
+
+
+def speed_profile_problem(times, speeds) -> tuple[str, float] | None:
+    """The first rule a speed history breaks, or None: ``("pairs", n)`` fewer than 2 (time, speed)
+    pairs (or arrays of different shapes), ``("finite", nan)``, ``("increasing", nan)`` time not
+    strictly increasing, ``("speed", min)`` a speed < 0, ``("start", t0)`` the history starts
+    after t = 0. ``times`` (s) and ``speeds`` (m/s) are 1-D arrays. The one home of these rules:
+    a :class:`Vehicle` and a scenario's speed-profile file word them for their reader."""
+    t, v = np.asarray(times, dtype=float), np.asarray(speeds, dtype=float)
+    if t.ndim != 1 or t.size < 2 or v.shape != t.shape:
+        return ("pairs", float(t.size))
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        return ("finite", float("nan"))
+    if np.any(np.diff(t) <= 0):
+        return ("increasing", float("nan"))
+    if np.any(v < 0):
+        return ("speed", v.min())
+    if t[0] > 0:
+        return ("start", t[0])
+    return None
 
 
 @dataclass(frozen=True)
@@ -96,18 +132,49 @@ class VehicleModel:
         m = self.assemble(one)
         return float(m.weight[0] if m.weight is not None else -m.gravity[0].sum())
 
+    def sign_rule(self, name: str) -> str | None:
+        """The sign a parameter (of this model, or a kinematic one) must have: ``"> 0"``
+        (``positive``, and the speed), None (``signed``, and x0, y, acceleration: any finite
+        value) or ``">= 0"`` (every other parameter). Tested by :func:`breaks_sign`."""
+        if name in self.positive or name in POSITIVE_KINEMATICS:
+            return "> 0"
+        if name in self.signed or name in KINEMATIC_PARAMETERS:
+            return None
+        return ">= 0"
+
     def problems(self, params: dict[str, float]) -> list[str]:
         """What is wrong with a full set of parameter values (empty: nothing): non-finite values,
         signs, and the model's own geometry rules."""
         out = []
         for name, v in params.items():
+            rule = self.sign_rule(name)
             if not np.isfinite(v):
                 out.append(f"{name}: must be finite, got {v!r}")
-            elif name not in self.signed and (v < 0 or (name in self.positive and v == 0)):
-                out.append(f"{name}: must be {'> 0' if name in self.positive else '>= 0'}, got {v!r}")
+            elif breaks_sign(rule, v):
+                out.append(f"{name}: must be {rule}, got {v!r}")
         if not out and self.check is not None and set(self.parameters) <= set(params):
             out.extend(self.check(params))
         return out
+
+    def _wheel_axle_keys(self, params: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """(keys, axles): each wheel's longitudinal offset rounded to 1e-9 m, and the distinct
+        ones front (largest offset) first."""
+        dx = self.assemble({k: np.array([v]) for k, v in params.items()}).dx[0]
+        keys = np.round(dx, 9)
+        return keys, np.unique(keys)[::-1]
+
+    def axles(self, params: dict[str, float]) -> np.ndarray:
+        """Each axle's longitudinal offset from the reference point (m, positive ahead; the wheels
+        grouped by their offset, to 1e-9 m), front axle first: 0 for the front axle of a
+        multi-axle model, negative behind it. ``params`` is a full set of the model's parameter
+        values; the axle count is the length."""
+        return self._wheel_axle_keys(params)[1]
+
+    def wheel_axles(self, params: dict[str, float]) -> np.ndarray:
+        """The index (into :meth:`axles`, front axle 0) of the axle of each wheel, in the order of
+        ``wheels``, for the parameter values ``params``."""
+        keys, axles = self._wheel_axle_keys(params)
+        return np.array([int(np.flatnonzero(axles == k)[0]) for k in keys], dtype=int)
 
 
 class _Assembly:
@@ -673,10 +740,12 @@ _TANDEM_PARAMS = {**_TRUCK, "wheel_mass_front": 725.4, "wheel_mass_rear": 362.7,
                   "k_tyre_rear": _TRUCK["k_tyre_rear"] / 2, "tandem_spacing": 1.2}
 
 
+@functools.cache
 def _tandem_geometry() -> tuple[float, float]:
     """a_front, a_rear of the three-axle truck such that the front axle carries 80.0 / 271.2 of
     the weight with 6.25 m from the front axle to the tandem centre (solved numerically: with
-    independent tandem axles the body's pitch makes the split statically indeterminate)."""
+    independent tandem axles the body's pitch makes the split statically indeterminate). Solved
+    on first use (the first time ``MODELS["three_axle_3d"]`` is looked up), not at import."""
     from scipy.optimize import brentq
 
     target = _FIELD_LOADS[0] / sum(_FIELD_LOADS)
@@ -689,7 +758,57 @@ def _tandem_geometry() -> tuple[float, float]:
     return _WHEELBASE - a_rear, a_rear
 
 
-MODELS: dict[str, VehicleModel] = {
+class _Models(MutableMapping):
+    """name -> :class:`VehicleModel`, in the order given; an entry given as a function is
+    built on first lookup (``three_axle_3d``: its default geometry is solved then, not at import)."""
+
+    def __init__(self, entries: dict):
+        self._entries = dict(entries)
+
+    def __getitem__(self, name: str) -> VehicleModel:
+        entry = self._entries[name]
+        if not isinstance(entry, VehicleModel):
+            entry = self._entries[name] = entry()
+        return entry
+
+    def __setitem__(self, name: str, model: VehicleModel) -> None:
+        self._entries[name] = model
+
+    def __delitem__(self, name: str) -> None:
+        del self._entries[name]
+
+    def __contains__(self, name) -> bool:
+        return name in self._entries
+
+    def __iter__(self):
+        return iter(self._entries)
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __repr__(self) -> str:
+        return f"MODELS({', '.join(self._entries)})"
+
+
+def _three_axle_model() -> VehicleModel:
+    a_front, a_rear = _tandem_geometry()
+    return VehicleModel(
+        name="three_axle_3d",
+        parameters={**_TANDEM_PARAMS, "a_front": a_front, "a_rear": a_rear},
+        positive=frozenset({"body_mass", "pitch_inertia", "roll_inertia", "wheel_mass_front", "wheel_mass_rear",
+                            "k_susp_front", "k_susp_rear", "k_tyre_front", "k_tyre_rear", "half_track",
+                            "a_front", "a_rear", "tandem_spacing"}),
+        dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_t1l", "wheel_t1r", "wheel_t2l", "wheel_t2r"),
+        wheels=("fl", "fr", "t1l", "t1r", "t2l", "t2r"),
+        assemble=_three_axle_3d,
+        masses=("body_mass", "wheel_mass_front", "wheel_mass_rear"),
+        description="three-axle truck: front axle and rear tandem 1.2 m apart (9 DOF; Section 5.2)",
+        signed=frozenset({"cg_shift"}),
+        with_axle_spacings=_three_axle_spacings,
+    )
+
+
+MODELS: MutableMapping[str, VehicleModel] = _Models({
     "sdof": VehicleModel(
         name="sdof",
         parameters={"mass": None, "stiffness": None, "damping": 0.0},
@@ -741,23 +860,8 @@ MODELS: dict[str, VehicleModel] = {
         signed=frozenset({"cg_shift"}),
         with_axle_spacings=_two_axle_spacings,
     ),
-}
-MODELS["three_axle_3d"] = VehicleModel(
-    name="three_axle_3d",
-    parameters={**_TANDEM_PARAMS, "a_front": 0.0, "a_rear": 0.0},
-    positive=frozenset({"body_mass", "pitch_inertia", "roll_inertia", "wheel_mass_front", "wheel_mass_rear",
-                        "k_susp_front", "k_susp_rear", "k_tyre_front", "k_tyre_rear", "half_track",
-                        "a_front", "a_rear", "tandem_spacing"}),
-    dofs=("bounce", "pitch", "roll", "wheel_fl", "wheel_fr", "wheel_t1l", "wheel_t1r", "wheel_t2l", "wheel_t2r"),
-    wheels=("fl", "fr", "t1l", "t1r", "t2l", "t2r"),
-    assemble=_three_axle_3d,
-    masses=("body_mass", "wheel_mass_front", "wheel_mass_rear"),
-    description="three-axle truck: front axle and rear tandem 1.2 m apart (9 DOF; Section 5.2)",
-    signed=frozenset({"cg_shift"}),
-    with_axle_spacings=_three_axle_spacings,
-)
-_TANDEM_A_FRONT, _TANDEM_A_REAR = _tandem_geometry()
-MODELS["three_axle_3d"].parameters.update(a_front=_TANDEM_A_FRONT, a_rear=_TANDEM_A_REAR)
+    "three_axle_3d": _three_axle_model,
+})
 
 
 MODEL_NAMES = tuple(MODELS) + tuple(FAMILIES)
@@ -788,7 +892,9 @@ def resolve_model(name: str, params: dict) -> tuple[VehicleModel, dict]:
 
 @dataclass(frozen=True)
 class Vehicle:
-    """One vehicle of a scenario: a model, its physical parameters, and how it travels.
+    """One vehicle of a scenario: a ``model`` (a name of ``MODEL_NAMES``), its physical
+    ``params`` (name -> SI value; the model's defaults fill the rest), an optional ``label`` for
+    reports, and how it travels.
 
     ``x0`` is the position of the reference point (SDOF: the contact point; multi-axle: the front
     axle) at t = 0; it moves in +x along the lateral line ``y`` (its centre line) at ``speed``
@@ -807,60 +913,62 @@ class Vehicle:
     _model: VehicleModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        spec, given = resolve_model(self.model, self.params)
-        object.__setattr__(self, "_model", spec)
+        vmodel, given = resolve_model(self.model, self.params)
+        object.__setattr__(self, "_model", vmodel)
         full = {}
-        for name, default in spec.parameters.items():
+        for name, default in vmodel.parameters.items():
             if name in given:
                 full[name] = float(given[name])
             elif default is None:
                 raise ValueError(f"vehicle model {self.model!r} needs parameter {name!r}")
             else:
                 full[name] = float(default)
-        unknown = set(given) - set(spec.parameters)
+        unknown = set(given) - set(vmodel.parameters)
         if unknown:
             raise ValueError(f"unknown parameter(s) {sorted(unknown)} for vehicle model {self.model!r} "
-                             f"(allowed: {', '.join(spec.parameters)})")
-        problems = spec.problems(full)
+                             f"(allowed: {', '.join(vmodel.parameters)})")
+        problems = vmodel.problems(full)
         if problems:
             raise ValueError("; ".join(problems))
-        if not (np.isfinite(self.speed) and self.speed > 0):
+        if not np.isfinite(self.speed) or breaks_sign(vmodel.sign_rule("speed"), self.speed):
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
         if not np.isfinite(self.acceleration):
             raise ValueError(f"acceleration must be finite, got {self.acceleration!r}")
         if self.speed_profile is not None:
             t, v = (np.asarray(a, dtype=float) for a in self.speed_profile)
-            if t.ndim != 1 or t.size < 2 or v.shape != t.shape:
-                raise ValueError("speed_profile needs at least 2 (time, speed) pairs")
-            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-                raise ValueError("speed_profile: time and speed must be finite")
-            if np.any(np.diff(t) <= 0):
-                raise ValueError("speed_profile: time must be strictly increasing")
-            if np.any(v < 0):
-                raise ValueError(f"speed_profile: speed must be >= 0, got {v.min()!r}")
-            if t[0] > 0:
-                raise ValueError(f"speed_profile must start at t <= 0, starts at {t[0]!r}")
+            problem = speed_profile_problem(t, v)
+            if problem is not None:
+                rule, value = problem
+                raise ValueError({
+                    "pairs": "speed_profile needs at least 2 (time, speed) pairs",
+                    "finite": "speed_profile: time and speed must be finite",
+                    "increasing": "speed_profile: time must be strictly increasing",
+                    "speed": f"speed_profile: speed must be >= 0, got {value!r}",
+                    "start": f"speed_profile must start at t <= 0, starts at {value!r}"}[rule])
             if self.acceleration != 0:
                 raise ValueError("give either acceleration or speed_profile, not both")
             object.__setattr__(self, "speed_profile", (t, v))
         object.__setattr__(self, "params", full)
 
     @property
-    def spec(self) -> VehicleModel:
+    def definition(self) -> VehicleModel:
+        """The vehicle's :class:`VehicleModel` (its parameters, DOFs, wheels, assembly; "spec"
+        names only the pydantic classes of scenario.py)."""
         return self._model
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
-        """Every parameter that a batch may vary: the model's, then speed, x0, y."""
-        return tuple(self.spec.parameters) + KINEMATIC_PARAMETERS
+        """Every parameter that a batch may vary: the model's, then ``KINEMATIC_PARAMETERS``."""
+        return tuple(self._model.parameters) + KINEMATIC_PARAMETERS
 
     def value(self, name: str) -> float:
+        """The value of parameter ``name``: a model parameter or a kinematic one (speed, ...)."""
         if name in KINEMATIC_PARAMETERS:
             return float(getattr(self, name))
         return self.params[name]
 
     def gross_weight(self) -> float:
-        return self.spec.gross_weight(self.params)
+        return self._model.gross_weight(self.params)
 
     def natural_frequencies(self) -> np.ndarray:
         """Undamped natural frequencies (Hz, ascending) of the vehicle standing on rigid ground:
@@ -872,11 +980,32 @@ class Vehicle:
 
     def static_wheel_loads(self) -> np.ndarray:
         """Wheel loads (N, compressive positive) standing still on rigid level ground."""
-        return _static_axle_split(self.spec.assemble, self.params)
+        return _static_axle_split(self._model.assemble, self.params)
+
+    def axles(self) -> np.ndarray:
+        """Each axle's longitudinal offset from the reference point (m, positive ahead), front
+        axle first (:meth:`VehicleModel.axles` of the nominal parameters)."""
+        return self._model.axles(self.params)
+
+    @property
+    def axle_count(self) -> int:
+        """Number of axles (distinct longitudinal wheel positions)."""
+        return len(self.axles())
+
+    def axle_spacings(self) -> np.ndarray:
+        """Distances between consecutive axles (m, front to rear): what an axle detector gives."""
+        return -np.diff(self.axles())
+
+    def static_axle_loads(self) -> np.ndarray:
+        """:meth:`static_wheel_loads` summed per axle (N, front axle first): what a static scale
+        gives."""
+        loads = self.static_wheel_loads()
+        of = self._model.wheel_axles(self.params)
+        return np.array([loads[of == a].sum() for a in range(len(self.axles()))])
 
     def matrices(self) -> VehicleMatrices:
         """The model's matrices for the nominal parameters (a batch of one)."""
-        return self.spec.assemble({k: np.array([v]) for k, v in self.params.items()})
+        return self._model.assemble({k: np.array([v]) for k, v in self.params.items()})
 
     def wheel_offsets(self) -> tuple[np.ndarray, np.ndarray]:
         """(dx, dy) of each wheel's contact point from the reference point, nominal values."""

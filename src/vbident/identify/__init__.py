@@ -166,7 +166,7 @@ def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.n
             for k, (vi, name) in enumerate(problem.names):
                 if vi == i and name in params:
                     params[name] = vals[k]
-            return v.spec.gross_weight(params)
+            return v.definition.gross_weight(params)
         w0 = weight(values)
         grad = np.zeros(values.size)
         for k, (vi, name) in enumerate(problem.names):
@@ -200,11 +200,34 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
              settings: Settings | None = None,
              progress: Callable[[float], None] | None = None,
              posterior: PosteriorSettings | bool | None = None) -> IdentificationResult:
-    """Identify ``parameters`` of the crossing's vehicles from ``measured`` (S, T) responses of
-    ``sensors`` on ``crossing.time``. ``progress(best_objective)`` is called every generation.
+    """Identify vehicle parameters from measured bridge responses (paper Section 3, Eq. 27).
+
     The crossing's nominal vehicles supply every parameter that is not identified.
-    ``posterior`` (True or PosteriorSettings): sample the posterior after the fit
-    (posterior.py); the intervals then come from it."""
+
+    Parameters
+    ----------
+    crossing : Crossing
+        The forward model (bridge, vehicles, road, sensors, time base).
+    parameters : sequence of Parameter
+        The identified parameters: vehicle index, name, bounds, optional initial value.
+    sensors : sequence of str
+        Names of the crossing's sensors that were measured, in the rows' order of ``measured``.
+    measured : ndarray, shape (S, T)
+        The measured responses of ``sensors`` on ``crossing.time`` (SI units; see
+        :func:`vbident.measured.read_measured_csv` to read and resample a file).
+    settings : Settings, optional
+        Optimiser, population, stages, polish, restarts, stopping rules; default ``Settings()``.
+    progress : callable, optional
+        ``progress(best_objective)``, called after every generation.
+    posterior : bool or PosteriorSettings, optional
+        Sample the posterior after the fit (posterior.py); the 95 % intervals then come from it.
+
+    Returns
+    -------
+    IdentificationResult
+        The identified values with standard deviations, correlation and 95 % intervals, the
+        objective, the gross weight of each vehicle, the search history and the settings.
+    """
     settings = settings or Settings()
     t0 = time.perf_counter()
     problem = IdentificationProblem(crossing, list(parameters), list(sensors), measured)

@@ -153,13 +153,9 @@ def vehicle_axles(vehicle) -> tuple[np.ndarray, np.ndarray]:
     """``(spacings, static_axle_loads_N)`` of a :class:`~vbident.vehicles.Vehicle`: its wheels
     grouped into axles by their longitudinal offset (front to rear), the spacings between
     consecutive axles (m) and :meth:`~vbident.vehicles.Vehicle.static_wheel_loads` summed per
-    axle (N) -- what an axle detector and a static scale would give."""
-    dx, _ = vehicle.wheel_offsets()
-    loads = vehicle.static_wheel_loads()
-    keys = np.round(dx, 9)
-    axles = np.unique(keys)[::-1]                 # front (largest dx) first
-    axle_loads = np.array([loads[keys == k].sum() for k in axles])
-    return -np.diff(axles), axle_loads
+    axle (N) -- what an axle detector and a static scale would give
+    (:meth:`~vbident.vehicles.Vehicle.axle_spacings`, :meth:`~vbident.vehicles.Vehicle.static_axle_loads`)."""
+    return vehicle.axle_spacings(), vehicle.static_axle_loads()
 
 
 # ---------------------------------------------------------------------------- least squares

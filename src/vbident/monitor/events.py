@@ -32,7 +32,6 @@ Safety rules of the reader
 
 from __future__ import annotations
 
-import difflib
 import itertools
 import json
 import math
@@ -48,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from vbident.errors import DataFileError
+from vbident.errors import DataFileError, did_you_mean
 
 __all__ = ["Event", "VehicleInfo", "read_event", "write_event", "event_from_arrays", "list_events",
            "FORMAT", "MAX_EVENT_BYTES", "MAX_VEHICLES", "MAX_AXLE_SPACINGS", "MAX_AXLE_SPACING_M",
@@ -194,13 +193,6 @@ def _got(v: Any) -> str:
     return f"the {kind} {_show(v)}"
 
 
-def _did_you_mean(word: Any, options: Sequence[str]) -> str:
-    if not isinstance(word, str) or len(word) > 100:
-        return ""
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 # ---------------------------------------------------------------------------- field checks
 def _is_number(v: Any) -> bool:
     return (isinstance(v, (int, float, np.integer, np.floating))
@@ -302,7 +294,7 @@ def _check_object(v: Any, field: str, keys) -> None:
         raise _Invalid(f"{field}: must be an object with optional keys {', '.join(keys)}, got {_got(v)}")
     for key in v:
         if key not in keys:
-            raise _Invalid(f"{field}: unknown key {_show(key)}{_did_you_mean(key, keys)} "
+            raise _Invalid(f"{field}: unknown key {_show(key)}{did_you_mean(key, keys)} "
                            f"(allowed: {', '.join(keys)})")
 
 
@@ -594,7 +586,7 @@ def _from_json(doc: Any, source: str) -> Event:
                        f"reads {FORMAT!r})")
     for key in doc:
         if key not in _TOP_KEYS:
-            raise _Invalid(f"unknown key {_show(key)}{_did_you_mean(key, _TOP_KEYS)} (allowed: "
+            raise _Invalid(f"unknown key {_show(key)}{did_you_mean(key, _TOP_KEYS)} (allowed: "
                            f"{', '.join(_TOP_KEYS)})")
     for key in _REQUIRED:
         if key not in doc:

@@ -34,11 +34,11 @@ from vbident.errors import VbidentError
 def _scenario(path: str):
     from vbident.scenario import load_scenario
     built = load_scenario(path)
-    if built.spec.identify is None:
+    if built.identification is None:
         raise VbidentError(f"{path}: identify: missing (the monitor needs an [identify] table)")
     for k, t in enumerate(built.vehicles):
-        mine = {p.name for p in built.spec.identify.parameters if p.vehicle == k}
-        masses = list(t.spec.masses)
+        mine = {p.name for p in built.identification.parameter_list() if p.vehicle == k}
+        masses = list(t.definition.masses)
         if not mine & set(masses):
             raise VbidentError(f"{path}: identify.parameters: template vehicles[{k}] ({t.model}) identifies "
                                f"{sorted(mine) or 'nothing'} -- no mass, so every gross weight would be the "
@@ -61,13 +61,12 @@ def process_event(event_path: str, scenario_path: str) -> dict:
 
 def _process(event_path: str, scenario_path: str, t0: float) -> dict:
     from vbident.identify import Parameter, identify
-    from vbident.monitor.bwim import vehicle_axles
     from vbident.monitor.events import read_event
     from vbident.simulate import Crossing
     from vbident.vehicles import Vehicle
 
     built = _scenario(scenario_path)
-    spec = built.spec.identify
+    ident = built.identification
     event = read_event(event_path)
     if not event.vehicles:
         raise VbidentError(f"event {event_path!r}: vehicles: no vehicle was detected (speed and lane are needed)")
@@ -80,22 +79,22 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
         vehicles.append(Vehicle(built.vehicles[k].model, params, speed=info.speed_mps, x0=info.x0,
                                 y=info.lane_y, label=f"v{i}"))
     duration = float(event.time[-1])
-    crossing = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.spec.simulation.dt,
+    crossing = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.dt,
                         duration=duration, **built.integration())
-    missing = [s for s in spec.sensors if s not in event.names]
+    missing = [s for s in ident.sensors if s not in event.names]
     if missing:
         raise VbidentError(f"event {event_path!r}: channels: {missing} missing (the event has {list(event.names)})")
-    rows = [event.names.index(s) for s in spec.sensors]
+    rows = [event.names.index(s) for s in ident.sensors]
     measured = np.array([np.interp(crossing.time, event.time, event.data[r]) for r in rows])
     kinds = {s.name: s.kind for s in built.sensors}
-    static = [s for s in spec.sensors if kinds[s] in ("displacement", "strain")]
+    static = [s for s in ident.sensors if kinds[s] in ("displacement", "strain")]
     bwim = bwim_cal = [None] * len(vehicles)
     if static:                                           # Moses B-WIM, every vehicle at once
         info_b = []
         for info, v in zip(event.vehicles, vehicles):
-            spacings = info.axle_spacings_m if info.axle_spacings_m is not None else vehicle_axles(v)[0]
+            spacings = info.axle_spacings_m if info.axle_spacings_m is not None else v.axle_spacings()
             info_b.append((info.speed_mps, info.x0, list(spacings), info.lane_y))
-        sel = [spec.sensors.index(s) for s in static]
+        sel = [ident.sensors.index(s) for s in static]
         sens = [next(x for x in built.sensors if x.name == s) for s in static]
         bwim = _bwim_or_none(built.bridge, sens, measured[sel], crossing.time, info_b)
         lines = built.influence_lines
@@ -106,17 +105,18 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
                                          crossing.time, info_b, lines=lines)
     seed = [c if c is not None else m for c, m in zip(bwim_cal, bwim)]
     params = []
+    wanted = ident.parameter_list()
     for i, k in enumerate(templates):
-        for p in spec.parameters:
+        for p in wanted:
             if p.vehicle == k:
                 initial = p.initial
                 if p.name == "body_mass" and seed[i] is not None:
                     initial = _body_mass_for(vehicles[i], seed[i], p)
                 params.append(Parameter(i, p.name, p.lower, p.upper, initial, None, p.log))
-    result = identify(crossing, params, spec.sensors, measured,
-                      event_settings(spec.settings(), seeded=all(x is not None for x in seed),
-                                     static=len(static) == len(spec.sensors),
-                                     given=spec.model_fields_set))
+    result = identify(crossing, params, ident.sensors, measured,
+                      event_settings(ident.settings(), seeded=all(x is not None for x in seed),
+                                     static=len(static) == len(ident.sensors),
+                                     given=ident.keys_given))
     out_vehicles = []
     truth = event.truth or {}
     true_w = truth.get("gross_weight_N") or []
@@ -179,9 +179,9 @@ def _body_mass_for(vehicle, gross_weight_N: float, p) -> float:
 
 
 def axle_count(vehicle) -> int:
-    """Number of axles (distinct longitudinal wheel positions) of a vehicle."""
-    from vbident.monitor.bwim import vehicle_axles
-    return len(vehicle_axles(vehicle)[0]) + 1
+    """Number of axles (distinct longitudinal wheel positions) of a vehicle
+    (:attr:`~vbident.vehicles.Vehicle.axle_count`)."""
+    return vehicle.axle_count
 
 
 def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
@@ -207,11 +207,11 @@ def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
         k = counts.index(n)
     t = templates[k]
     params = dict(t.params)
-    if spacings is not None and len(spacings) + 1 == counts[k] and t.spec.with_axle_spacings is not None:
+    if spacings is not None and len(spacings) + 1 == counts[k] and t.definition.with_axle_spacings is not None:
         s = [float(x) for x in spacings]
         if any(not np.isfinite(x) or x <= 0 for x in s):
             raise VbidentError(f"{where}: axle_spacings_m must be positive, got {list(spacings)}")
-        params = t.spec.with_axle_spacings(params, s)
+        params = t.definition.with_axle_spacings(params, s)
     return k, params
 
 

@@ -37,17 +37,16 @@ def draw_truck(model: str, rng: np.random.Generator, scale: float, spread: float
     1 + spread) (the model's ``with_axle_spacings``), every per-axle spring and damper times
     U(1 - 1.5 spread, 1 + 1.5 spread), the pitch inertias times scale * U(1 - spread, 1 + spread).
     ``spread = 0`` gives the model's own truck scaled."""
-    from vbident.monitor.bwim import vehicle_axles
     from vbident.vehicles import PER_AXLE
 
     veh = Vehicle(model, {}, speed=1.0)
-    v, spec = veh.params, veh.spec
-    params = {m: v[m] * scale for m in spec.masses}
+    v, vmodel = veh.params, veh.definition
+    params = {m: v[m] * scale for m in vmodel.masses}
     if spread <= 0:
         return params
-    if spec.family is not None:
-        spacings = vehicle_axles(veh)[0] * rng.uniform(1 - spread, 1 + spread, len(spec.wheels) - 1)
-        params = {**spec.with_axle_spacings(v, list(spacings)), **params}     # the geometry, the masses scaled
+    if vmodel.family is not None:
+        spacings = veh.axle_spacings() * rng.uniform(1 - spread, 1 + spread, veh.axle_count - 1)
+        params = {**vmodel.with_axle_spacings(v, list(spacings)), **params}     # the geometry, the masses scaled
         for k in v:
             if k.split("[")[0] in PER_AXLE[1:]:
                 params[k] = v[k] * rng.uniform(1 - 1.5 * spread, 1 + 1.5 * spread)
@@ -60,7 +59,7 @@ def draw_truck(model: str, rng: np.random.Generator, scale: float, spread: float
     ratio = wheelbase / (v["a_front"] + v["a_rear"])
     params.update(a_front=v["a_front"] * ratio, a_rear=v["a_rear"] * ratio,
                   cg_shift=rng.uniform(-1, 1) * spread * wheelbase / 2)
-    if model == "three_axle_3d":
+    if "tandem_spacing" in v:                               # a rear tandem (three_axle_3d)
         params["tandem_spacing"] = v["tandem_spacing"] * rng.uniform(1, 1 + spread)
     for k in SPRING_KEYS:
         params[k] = v[k] * rng.uniform(1 - 1.5 * spread, 1 + 1.5 * spread)
@@ -82,7 +81,6 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
     gross weights, models, road class and noise level go into each event's
     ``truth``; the detected speed, lane, entry position and axle spacings into its vehicles.
     """
-    from vbident.monitor.bwim import vehicle_axles
     from vbident.monitor.events import VehicleInfo, event_from_arrays, write_event
 
     rng = np.random.default_rng(seed)
@@ -90,13 +88,13 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
     folder.mkdir(parents=True, exist_ok=True)
     models = list(models or ("two_axle_3d", "three_axle_3d"))
     start = start or datetime(2026, 12, 14, 6, 0, tzinfo=timezone.utc)
-    dt = built.spec.simulation.dt
+    dt = built.dt
     names = [s.name for s in built.sensors]
     paths = []
     for k in range(n_events):
         n_veh = 2 if rng.random() < two_vehicle_share else 1
         vehicles, infos, weights, kinds = [], [], [], []
-        rc = str(rng.choice(list(road_classes))) if road_classes else _scenario_road_class(built)
+        rc = str(rng.choice(list(road_classes))) if road_classes else built.road_class
         for i in range(n_veh):
             model = str(rng.choice(models))
             params = draw_truck(model, rng, float(rng.uniform(*weight_scale)), spread)
@@ -105,7 +103,7 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
             x0 = -float(rng.uniform(0.5, 3.0)) - 8.0 * i
             veh = Vehicle(model, params, speed=speed, x0=x0, y=lane, label=f"v{i}")
             vehicles.append(veh)
-            spacings = tuple(float(d) for d in vehicle_axles(veh)[0])
+            spacings = tuple(float(d) for d in veh.axle_spacings())
             infos.append(VehicleInfo(speed_mps=speed, lane_y=lane, x0=x0, axle_spacings_m=spacings))
             weights.append(veh.gross_weight())
             kinds.append(model)
@@ -121,9 +119,3 @@ def generate_traffic(folder: str | Path, built, n_events: int, *, seed: int, lan
         paths.append(write_event(folder / f"{eid}.json", ev))
     return paths
 
-
-def _scenario_road_class(built) -> str:
-    spec = built.spec.road
-    if spec.kind == "iso8608":
-        return spec.road_class or f"Gd={spec.roughness:g}"
-    return spec.kind
