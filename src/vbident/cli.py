@@ -22,9 +22,24 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_
                   help="Identify the parameters of vehicles crossing a bridge from its responses.")
 
 
+# the optimisers of [identify] optimizer and --optimizer: vbident.identify.optimize.OPTIMIZERS,
+# spelt out here because --help must not import the numerical library (tests/test_plots.py
+# checks that the two agree)
+OPTIMIZERS = ("ga", "de")
+
+
 def _fail(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(2)
+
+
+@functools.cache
+def _offscreen() -> None:
+    """Select matplotlib's off-screen backend (Agg), once, before the first figure: the command
+    line writes files and never shows a window. The library's plot functions leave the backend
+    alone; matplotlib is not imported until a command plots."""
+    import matplotlib
+    matplotlib.use("Agg")
 
 
 def _scenario_file(path: Path) -> Path:
@@ -68,14 +83,8 @@ def simulate(
         _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
     if noise is not None and seed is None:
         _fail("--noise needs --seed N so that the noise can be reproduced")
-    if output.suffix.lower() != ".csv":
-        _fail(f"-o/--output: {str(output)!r} should end in .csv")
-    if not output.parent.is_dir():
-        _fail(f"-o/--output: the folder {str(output.parent)!r} does not exist")
-    if plot is not None and plot.suffix.lower() != ".png":
-        _fail(f"--plot: {str(plot)!r} should end in .png")
-    if plot is not None and not plot.parent.is_dir():
-        _fail(f"--plot: the folder {str(plot.parent)!r} does not exist")
+    _check_out("-o/--output", output, ".csv")
+    _check_out("--plot", plot, ".png")
     t0 = time.perf_counter()
     built = load_scenario(scenario)
     crossing = built.crossing()
@@ -90,8 +99,9 @@ def simulate(
     write_responses_csv(output, result.time, result.sensor_names, values, extra)
     if plot is not None:
         from vbident.plots import plot_responses
+        _offscreen()
         channels = [(s.name, s.kind, values[i]) for i, s in enumerate(built.sensors)]
-        plot_responses(plot, result.time, channels, title=str(scenario.name))
+        plot_responses(result.time, channels, title=str(scenario.name), path=plot)
     elapsed = time.perf_counter() - t0
     typer.echo(f"wrote {output} ({len(result.time)} samples x {len(result.sensor_names)} sensors, "
                f"dt = {crossing.dt:g} s, {crossing.integrator}, {elapsed:.2f} s)")
@@ -112,11 +122,8 @@ def modes(
     from vbident.bridge.modal import describe_modes
     from vbident.scenario import load_bridge
 
-    for opt, value, suffix in (("-o/--output", output, ".npz"), ("--plot", plot, ".png")):
-        if value is not None and value.suffix.lower() != suffix:
-            _fail(f"{opt}: {str(value)!r} should end in {suffix}")
-        if value is not None and not value.parent.is_dir():
-            _fail(f"{opt}: the folder {str(value.parent)!r} does not exist")
+    _check_out("-o/--output", output, ".npz")
+    _check_out("--plot", plot, ".png")
     t0 = time.perf_counter()
     bridge = load_bridge(scenario)
     elapsed = time.perf_counter() - t0
@@ -134,7 +141,8 @@ def modes(
         typer.echo(f"wrote {output}")
     if plot is not None:
         from vbident.plots import plot_mode_shapes
-        plot_mode_shapes(plot, bridge, desc)
+        _offscreen()
+        plot_mode_shapes(bridge, desc, path=plot)
         typer.echo(f"wrote {plot}")
     typer.echo(f"bridge ready in {elapsed:.2f} s")
 
@@ -149,10 +157,12 @@ def _note_compile(crossing) -> None:
                    "about 20 s; later runs load it from the cache)", err=True)
 
 
-def _check_out(opt: str, value: Optional[Path], suffix: str) -> None:
+def _check_out(opt: str, value: Optional[Path], suffix: Optional[str]) -> None:
+    """Refuse an output file of option ``opt`` with another suffix than ``suffix`` (None: any)
+    or in a folder that does not exist, before any work is done."""
     if value is None:
         return
-    if value.suffix.lower() != suffix:
+    if suffix is not None and value.suffix.lower() != suffix:
         _fail(f"{opt}: {str(value)!r} should end in {suffix}")
     if not value.parent.is_dir():
         _fail(f"{opt}: the folder {str(value.parent)!r} does not exist")
@@ -212,7 +222,7 @@ def _run_identification(built, measured_values, settings, console, posterior=Non
     from vbident.identify import identify
     crossing = built.crossing()
     _note_compile(crossing)
-    spec = built.spec.identify
+    spec = built.identification
     total = settings.stages * settings.generations
     with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(), TimeElapsedColumn(),
                   console=console, transient=True) as bar:
@@ -235,7 +245,7 @@ def identify(
     measured: Path = typer.Option(..., "--measured", help="measured responses (CSV: time plus one column per sensor)"),
     output: Path = typer.Option(..., "-o", "--output", help="result file (JSON)"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG: measured vs reconstructed responses and convergence"),
-    optimizer: Optional[str] = typer.Option(None, "--optimizer", help="override \\[identify] optimizer: ga or de"),
+    optimizer: Optional[str] = typer.Option(None, "--optimizer", help=f"override \\[identify] optimizer: {' or '.join(OPTIMIZERS)}"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override \\[identify] seed"),
     posterior: Optional[bool] = typer.Option(None, "--posterior/--no-posterior",
                                              help="sample the posterior (emcee) after the fit; "
@@ -254,12 +264,12 @@ def identify(
     _check_out("--plot", plot, ".png")
     if seed is not None and seed < 0:
         _fail(f"--seed: {seed} is not allowed (an integer >= 0)")
-    if optimizer is not None and optimizer not in ("ga", "de"):
-        _fail(f"--optimizer: {optimizer!r} is not allowed (ga or de)")
+    if optimizer is not None and optimizer not in OPTIMIZERS:
+        _fail(f"--optimizer: {optimizer!r} is not allowed ({' or '.join(OPTIMIZERS)})")
     built = load_scenario(scenario)
-    if built.spec.identify is None:
+    if built.identification is None:
         _fail(f"{scenario}: identify: missing (an [identify] table with sensors and parameters)")
-    spec = built.spec.identify
+    spec = built.identification
     try:
         settings = spec.settings(optimizer=optimizer, seed=seed)
         posterior_settings = spec.posterior_settings(enabled=posterior, seed=seed)
@@ -278,20 +288,21 @@ def identify(
     _print_result(result, Console())
     typer.echo(f"wrote {output}")
     if plot is not None:
-        from vbident.plots import plot_identification
         import numpy as np
+
+        from vbident.plots import plot_corner, plot_identification
+        _offscreen()
         values = np.array([[p.value for p in result.parameters]])
         rec = crossing.simulate(values, names=[(p.vehicle, p.name) for p in result.parameters],
                                 record_states=False)
         sel = [crossing.sensors.index(next(s for s in crossing.sensors if s.name == n)) for n in spec.sensors]
         channels = [(n, k, data.values[i], rec.responses[0, sel[i]]) for i, (n, k) in enumerate(zip(spec.sensors, kinds))]
-        plot_identification(plot, crossing.time, channels, result.history.best, title=str(scenario.name))
+        plot_identification(crossing.time, channels, result.history.best, title=str(scenario.name), path=plot)
         typer.echo(f"wrote {plot}")
         if result.posterior is not None:
-            from vbident.identify import corner_plot
             corner_path = plot.with_name(plot.stem + "_corner.png")
-            corner_plot(corner_path, result.posterior, truths=[p.true for p in result.parameters],
-                        title=f"{scenario.name}: posterior")
+            plot_corner(result.posterior, [p.true for p in result.parameters],
+                        title=f"{scenario.name}: posterior", path=corner_path)
             typer.echo(f"wrote {corner_path}")
 
 
@@ -377,8 +388,9 @@ def sensitivity(
     step: float = typer.Option(0.10, "--step", help="relative change of each parameter (0.10 = +10 %)"),
 ) -> None:
     """Responses with each parameter raised by 10 % (the paper's Figs. 5-7)."""
+    from vbident.plots import plot_sensitivity
     from vbident.scenario import load_scenario
-    from vbident.sensitivity import default_parameters, plot_sensitivity
+    from vbident.sensitivity import default_parameters
     from vbident.sensitivity import sensitivity as run_sensitivity
 
     _check_out("-o/--output", output, ".png")
@@ -389,7 +401,8 @@ def sensitivity(
     except ValueError as exc:
         _fail(f"{scenario}: {exc}")
     typer.echo(result.table())
-    plot_sensitivity(output, result, title=str(scenario.name))
+    _offscreen()
+    plot_sensitivity(result, title=str(scenario.name), path=output)
     typer.echo(f"wrote {output}")
 
 
@@ -411,8 +424,7 @@ def monitor(
         _fail(f"EVENTS_DIR: {str(events_dir)!r} is not a folder")
     if workers is not None and workers < 1:
         _fail(f"--workers: {workers} is not allowed (>= 1)")
-    if not db.parent.is_dir():
-        _fail(f"--db: the folder {str(db.parent)!r} does not exist")
+    _check_out("--db", db, None)
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("events", total=None)
@@ -439,6 +451,7 @@ def report(
     if not 0.0 < pi0 < 1.0:
         _fail(f"--pi0: must be between 0 and 1 (exclusive), got {pi0!r}")
     _check_out("-o/--output", output, ".html")
+    _offscreen()
     write_report(db, output, overweight, pi0)
     typer.echo(f"wrote {output}")
 
@@ -457,6 +470,7 @@ def reproduce(
     if out.exists() and not out.is_dir():
         _fail(f"--out: {str(out)!r} exists and is not a folder")
     console = Console(stderr=True)
+    _offscreen()
     result = run(out, quick=quick, field=field, progress=lambda msg: console.print(f"running {msg}"))
     typer.echo(f"wrote {out / 'results.json'}, {out / 'report.md'} and plots ({len(result['rows'])} rows, "
                f"{result['elapsed_s']:.0f} s)")
@@ -482,7 +496,7 @@ def demo(
     console = Console()
     with resources.as_file(resources.files("vbident") / "examples" / "paper_identify.toml") as path:
         built = load_scenario(path)
-    spec = built.spec.identify
+    spec = built.identification
     console.print(f"[bold]vbident demo[/bold]: the paper's SDOF vehicle (M = 5,000 kg, K = 1.0e6 N/m, "
                   f"C = 500 N s/m) at 10 m/s along route R2 of the 12 m slab bridge (50 modes, "
                   f"good road), measured at station S5 with {100 * noise:g} % noise (seed {seed}).")

@@ -188,74 +188,16 @@ def sensitivity(crossing, parameters: Sequence[tuple[int, str]], step: float = 0
         labels=_labels(keys, vehicles))
 
 
-# Fig. 5-7 draw the nominal response solid and the perturbed ones dashed, dotted, dash-dotted
-_STYLES = ["--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 2)), (0, (3, 1, 1, 1))]
-
-
 def plot_sensitivity(path: str | Path, result: SensitivityResult, title: str = "") -> Path:
-    """Figs. 5-7 in one figure: a panel per sensor with the nominal response (solid, black) and
-    the response with each parameter raised (legend ``"<name> +10 %"``), and a bar chart of
-    the relative changes ``||r_p - r_0|| / ||r_0||`` (percent, log scale) per sensor and
-    parameter. Written as PNG with matplotlib's Agg backend; returns the path."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Write Figs. 5-7 of ``result`` to the PNG ``path`` and return the path: a panel per sensor
+    with the nominal response and the response with each parameter raised, and a bar chart of
+    the relative changes; ``title``: the figure's title (default: the step).
+    :func:`vbident.plots.plot_sensitivity` draws the same figure into
+    axes of your own (and returns the figure); this is its save-to-file shorthand."""
+    from vbident.plots import plot_sensitivity as draw
 
-    from vbident.plots import UNITS
-
-    S, P = len(result.sensor_names), len(result.parameters)
-    if S == 0:
-        raise ValueError("the sensitivity result has no sensors to plot")
-    colours = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
-    fig, axes = plt.subplots(S + 1, 1, figsize=(8, 2.2 * S + 3.0), squeeze=False,
-                             gridspec_kw={"height_ratios": [1.0] * S + [1.1]})
-    axes = axes[:, 0]
-    t = result.time
-    for s, ax in enumerate(axes[:S]):
-        ax.plot(t, result.nominal[s], color="k", lw=1.2, ls="-", label="nominal")
-        for p, lab in enumerate(result.labels):
-            ax.plot(t, result.perturbed[p, s], color=colours[p % len(colours)], lw=1.0,
-                    ls=_STYLES[p % len(_STYLES)], label=f"{lab} {_percent(result.step)}")
-        kind = result.sensor_kinds[s]
-        ax.set_ylabel(f"{result.sensor_names[s]} ({kind})\n[{UNITS.get(kind, '')}]", fontsize=9)
-        ax.grid(True, alpha=0.3)
-        if s == 0:
-            ax.legend(fontsize=8, ncol=min(P + 1, 4), loc="best")
-        else:
-            ax.sharex(axes[0])
-        if s < S - 1:
-            ax.tick_params(labelbottom=False)
-    axes[S - 1].set_xlabel("time [s]")
-
-    bar = axes[S]
-    rel = 100.0 * result.relative_change
-    width = 0.8 / max(P, 1)
-    xs = np.arange(S)
-    finite = rel[np.isfinite(rel) & (rel > 0)]
-    for p, lab in enumerate(result.labels):
-        heights = np.where(np.isfinite(rel[p]), rel[p], 0.0)
-        pos = xs - 0.4 + width * (p + 0.5)
-        bar.bar(pos, heights, width=width, color=colours[p % len(colours)], label=lab)
-        for x, h in zip(pos, rel[p]):
-            if np.isfinite(h):
-                bar.annotate(f"{h:.2g}", (x, h if h > 0 else 0.0), ha="center", va="bottom", fontsize=7,
-                             xytext=(0, 1), textcoords="offset points")
-    if finite.size and finite.max() / finite.min() > 20:
-        bar.set_yscale("log")
-        bar.set_ylim(finite.min() / 3, finite.max() * 10 ** (0.35 * np.log10(finite.max() / finite.min())))
-    elif finite.size:
-        bar.set_ylim(0.0, finite.max() * 1.45)       # room for the legend above the bars
-    bar.set_xticks(xs, [f"{n}\n({k})" for n, k in zip(result.sensor_names, result.sensor_kinds)], fontsize=8)
-    bar.set_ylabel(r"$\|r_p - r_0\| / \|r_0\|$ [%]", fontsize=9)
-    bar.set_title(f"relative change of each response with the parameter {_percent(result.step)}", fontsize=9)
-    bar.grid(True, axis="y", alpha=0.3)
-    bar.legend(fontsize=8, ncol=min(P, 4), loc="upper right")
-    fig.suptitle(title or f"sensitivity: each parameter {_percent(result.step)}, the others nominal")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    draw(result, title=title, path=path)
+    return Path(path)
 
 
 def default_parameters(built_scenario) -> list[tuple[int, str]]:
@@ -263,8 +205,8 @@ def default_parameters(built_scenario) -> list[tuple[int, str]]:
     ``[identify].parameters`` (vehicle, name) if the scenario has an ``[identify]`` table, else
     every model parameter of vehicle 0 -- not the kinematic ones (speed, x0, y, acceleration)
     -- whose nominal value is non-zero."""
-    identify = built_scenario.spec.identify
+    identify = built_scenario.identification
     if identify is not None:
-        return [(int(p.vehicle), str(p.name)) for p in identify.parameters]
+        return [(p.vehicle, p.name) for p in identify.parameter_list()]
     vehicle = built_scenario.vehicles[0]
-    return [(0, name) for name in vehicle.spec.parameters if vehicle.value(name) != 0.0]
+    return [(0, name) for name in vehicle.definition.parameters if vehicle.value(name) != 0.0]

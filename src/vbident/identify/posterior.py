@@ -232,21 +232,10 @@ def sample_posterior(problem, z_best: np.ndarray, cov_z: np.ndarray, settings: P
 
 
 def corner_plot(path, posterior: Posterior, truths: list | None = None, title: str | None = None) -> None:
-    """Pairwise marginals of the posterior (the corner package) with the 95 % interval."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import corner
-    import matplotlib.pyplot as plt
+    """Write the corner plot of ``posterior`` (pairwise marginals with the 95 % interval) to the
+    PNG ``path``, with the ``truths`` (one per parameter, marked when all are known) and a
+    ``title``: the save-to-file shorthand of :func:`vbident.plots.plot_corner`, which draws into
+    a figure of your own and returns it."""
+    from vbident.plots import plot_corner
 
-    labels = [f"v{v}.{n}" for v, n in posterior.names]
-    samples = posterior.samples
-    if samples.shape[0] > 20000:
-        samples = samples[np.linspace(0, samples.shape[0] - 1, 20000).astype(int)]
-    fig = corner.corner(samples, labels=labels, quantiles=[0.025, 0.5, 0.975],
-                        truths=truths if truths and all(t is not None for t in truths) else None,
-                        label_kwargs={"fontsize": 8}, title_kwargs={"fontsize": 7}, show_titles=True,
-                        title_fmt=".4g")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    plot_corner(posterior, truths, title=title, path=path)

@@ -3,7 +3,8 @@
 Gross-weight histogram, the error of our gross weight and of the Moses B-WIM estimate where the
 truth is known (synthetic traffic, or calibration trucks), by speed band and road class, the
 accuracy class each reaches, and the overweight vehicles. Every value taken from the database
-is HTML-escaped; figures are PNG embedded as data URIs, so the report is one file.
+is HTML-escaped; figures (vbident.plots, matplotlib's object API: no backend is selected) are
+PNG embedded as data URIs, so the report is one file.
 
 Accuracy classes (COST 323, gross vehicle weight; ``vbident.monitor.accuracy``): for every
 set, the empirical class (95 % of the errors within the tolerance) and the COST 323-style class
@@ -47,11 +48,8 @@ def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0, 
     """Write the HTML report of the store ``db`` to ``out``; ``pi0``: the minimum share within
     the tolerance for the COST 323-style class (set it from the specification's table for the
     test conditions)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from vbident.monitor.store import Store
+    from vbident.plots import plot_gross_weights, plot_weight_errors
     with Store(db) as s:
         veh = [dict(r) for r in s.rows(
             "SELECT v.*, e.timestamp, e.bridge_id FROM vehicles v JOIN events e USING (event_id) "
@@ -73,25 +71,13 @@ def write_report(db: str | Path, out: str | Path, overweight_kN: float = 300.0, 
     parts = [f"<h1>vbident monitoring report</h1><p>{counts['done']} events identified, {counts['failed']} failed, "
              f"{counts['pending']} pending; {len(veh)} vehicles.</p>"]
     if veh:
-        fig, ax = plt.subplots(figsize=(6, 3))
-        ax.hist([v["gross_weight_N"] / 1e3 for v in veh], bins=20, color="C0", alpha=0.8)
-        ax.set_xlabel("identified gross vehicle weight [kN]")
-        ax.set_ylabel("vehicles")
-        fig.tight_layout()
+        fig = plot_gross_weights([v["gross_weight_N"] for v in veh])
         parts.append(f'<h2>Gross vehicle weight</h2><img alt="gross weight histogram" src="{_png(fig)}">')
-        plt.close(fig)
     known = [v for v in veh if v["err"] is not None]
     if known:
-        fig, ax = plt.subplots(figsize=(6, 3))
-        ax.hist([v["err"] for v in known], bins=20, alpha=0.7, label="vbident")
-        b = [v["bwim_err"] for v in known if v["bwim_err"] is not None]
-        if b:
-            ax.hist(b, bins=20, alpha=0.5, label=bwim_label)
-        ax.set_xlabel("gross weight error [%]")
-        ax.legend()
-        fig.tight_layout()
+        fig = plot_weight_errors([v["err"] for v in known],
+                                 [v["bwim_err"] for v in known if v["bwim_err"] is not None], bwim_label)
         parts.append(f'<h2>Error against the truth</h2><img alt="error histogram" src="{_png(fig)}">')
-        plt.close(fig)
         per_event = Counter(v["event_id"] for v in veh)
         groups = [("all", known), ("one vehicle on the bridge", [v for v in known if per_event[v["event_id"]] == 1]),
                   ("several vehicles on the bridge", [v for v in known if per_event[v["event_id"]] > 1])]

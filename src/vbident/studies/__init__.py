@@ -8,9 +8,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
-from vbident.studies.paper import PAPER, TABLE_TITLES, paper_cases, paper_slab, run_case, sensitivity_study
+from vbident.studies.paper import TABLE_TITLES, paper_cases, paper_slab, run_case, sensitivity_study
 
 __all__ = ["reproduce"]
 
@@ -53,34 +51,13 @@ def _report(rows: list[dict], elapsed: float, quick: bool, sens) -> str:
 
 
 def _plot_tables(rows: list[dict], out: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """table<N>.png in ``out`` for every table of ``rows`` (vbident.plots.plot_reproduction_table)."""
+    from vbident.plots import plot_reproduction_table
+
     paths = []
     for t in sorted({r["table"] for r in rows}, key=lambda t: int(t)):
-        sub = [r for r in rows if r["table"] == t and r["true"]]
-        labels = sorted({(r["case"], r["response"]) for r in sub}, key=lambda k: [x for x in sub].index(
-            next(x for x in sub if (x["case"], x["response"]) == k)))
-        params = list(dict.fromkeys(f"v{r['vehicle']}.{r['parameter']}" if t in ("6", "7") else r["parameter"] for r in sub))
-        fig, ax = plt.subplots(figsize=(max(6, 0.5 * len(labels) * len(params) / 2 + 3), 3.6))
-        width = 0.8 / max(len(params), 1)
-        for j, p in enumerate(params):
-            ratio = []
-            for lab in labels:
-                hit = [r for r in sub if (r["case"], r["response"]) == lab and
-                       (f"v{r['vehicle']}.{r['parameter']}" if t in ("6", "7") else r["parameter"]) == p]
-                ratio.append(hit[0]["identified"] / hit[0]["true"] if hit else np.nan)
-            ax.bar(np.arange(len(labels)) + j * width, ratio, width, label=p)
-        ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(labels)) + 0.4 - width / 2)
-        ax.set_xticklabels([f"{c}\n{r}" for c, r in labels], fontsize=7)
-        ax.set_ylabel("identified / true")
-        ax.set_title(f"Table {t}", fontsize=10)
-        ax.legend(fontsize=6, ncol=min(len(params), 5))
-        fig.tight_layout()
         path = out / f"table{t}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        plot_reproduction_table(rows, t, path=path)
         paths.append(path)
     return paths
 
@@ -113,6 +90,6 @@ def reproduce(out_dir: str | Path, quick: bool = False, field: bool = True,
         from vbident.plots import plot_identification
         channels = [(k, "displacement" if "deflection" in k else "strain", *fig13[k])
                     for k in ("S4_deflection", "S4_strain")]
-        plot_identification(out / "fig13_field_fit.png", fig13["time"], channels, [],
+        plot_identification(fig13["time"], channels, [], path=out / "fig13_field_fit.png",
                             title="Fig. 13 (synthetic field study): measured vs reconstructed at S4")
     return {"rows": rows, "elapsed_s": elapsed}
