@@ -444,7 +444,7 @@ class _Problem:
         self.bridge, self.road = bridge, road
         self.omega = np.asarray(bridge.frequencies_hz, float) * 2 * np.pi
         self.zeta = np.asarray(bridge.damping_ratios, float)
-        self.m = m = self.omega.size
+        self.m = self.omega.size
         nv = sum(v.n_dof for v in vehicles)
         nc = sum(v.n_wheels for v in vehicles)
         self.nv, self.nc = nv, nc

@@ -91,7 +91,6 @@ def test_static_load_through_modal_model_matches_fe_static(slab):
     truncation = {}
     for n in (10, 20, 50):
         wm = -slab.shapes[:, :n] @ (load[:n] / om2[:n]) * P
-        k = np.argmin(np.abs(w[0]))
         near = np.abs(w[0]) > 0.2 * np.abs(w[0]).max()
         truncation[n] = np.max(np.abs(wm[near] - w[0][near])) / np.abs(w[0]).max()
     assert truncation[50] < 0.02, truncation                              # under the load and around

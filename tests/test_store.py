@@ -1,13 +1,10 @@
 """The monitoring results store: idempotent, atomic per event, injection-safe."""
 
-import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
-
-import pytest
 
 from vbident.monitor.store import Store
 

@@ -199,7 +199,6 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
     m = omega.shape[0]
     nc = kt.shape[1]
     nv = g.shape[1]
-    S = Ps.shape[0]
     bdt2 = BETA * dt * dt
     gdt = GAMMA * dt
     s_inv = np.empty(m)
@@ -232,6 +231,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         active = np.ones(nc, dtype=np.bool_)
         idx = np.empty(nc, dtype=np.int64)
         af = np.empty(nv)
+        sums = np.empty(3)
         # ---- record t = 0
         _write_outputs(resp, forces, b, 0, Ps, is_acc, xi, xa, F0init[b])
         if record_states:
@@ -270,16 +270,8 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 for r in range(nv):
                     au += A[b, j, r] * us[r]
                     av += A[b, j, r] * vsv[r]
-                nx = 0.0
-                nv_ = 0.0
-                dnx = 0.0
-                for i in range(m):
-                    nx += Nc[gi, k, j, i] * xs[i]
-                    nv_ += Nc[gi, k, j, i] * vs[i]
-                    dnx += dNc[gi, k, j, i] * xs[i]
-                d0 = au - nx - rc[gi, k, j]
-                dd0 = av - nv_ - Vc[gi, k, j] * dnx - rdc[gi, k, j]
-                f0[j] = -kt[b, j] * d0 - ct[b, j] * dd0
+                _wheel_sums(Nc[gi, k, j], dNc[gi, k, j], xs, vs, True, sums)
+                f0[j] = _tyre_law(kt[b, j], ct[b, j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
             for j in range(nc):
                 for l in range(nc):
                     w = 0.0
@@ -323,7 +315,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 @njit(cache=True)
 def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-             xi, xd, u, v, dxi, dxd, du, dv, F, tmp):
+             xi, xd, u, v, dxi, dxd, du, dv, F, tmp, sums):
     """Right-hand side of the coupled first-order system at geometry index k."""
     m = omega.shape[0]
     nc = kt.shape[1]
@@ -334,15 +326,9 @@ def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd
         for r in range(nv):
             au += A[b, j, r] * u[r]
             av += A[b, j, r] * v[r]
-        nx = 0.0
-        nvv = 0.0
-        dnx = 0.0
-        for i in range(m):
-            nx += Nc[gi, k, j, i] * xi[i]
-            nvv += Nc[gi, k, j, i] * xd[i]
-            dnx += dNc[gi, k, j, i] * xi[i]
-        f = -kt[b, j] * (au - nx - rc[gi, k, j]) - ct[b, j] * (av - nvv - Vc[gi, k, j] * dnx - rdc[gi, k, j])
-        F[j] = f if f > 0.0 else 0.0
+        _wheel_sums(Nc[gi, k, j], dNc[gi, k, j], xi, xd, True, sums)
+        f = _tyre_law(kt[b, j], ct[b, j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
+        F[j] = f if f > 0.0 else 0.0                # Eq. 18: a wheel off the road carries nothing
     for i in range(m):
         p = 0.0
         for j in range(nc):
@@ -376,7 +362,6 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
     m = omega.shape[0]
     nc = kt.shape[1]
     nv = g.shape[1]
-    S = Ps.shape[0]
     for b in prange(B):
         gi = gidx[b]
         xi = xi0[b].copy()
@@ -395,11 +380,12 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
         tu = np.empty((2, nv))
         F = np.empty(nc)
         tmp = np.empty(nv)
+        sums = np.empty(3)
         for n in range(n_int + 1):
             if n % out_every == 0:
                 # outputs at t_n need the accelerations: one right-hand-side evaluation
                 _rk4_rhs(b, gi, 2 * n, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-                         xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
+                         xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp, sums)
                 o = n // out_every
                 _write_outputs(resp, forces, b, o, Ps, is_acc, xi, k1[1], F)
                 if record_states:
@@ -410,7 +396,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 break
             k0 = 2 * n
             _rk4_rhs(b, gi, k0, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-                     xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp)
+                     xi, xd, u, v, k1[0], k1[1], q1[0], q1[1], F, tmp, sums)
             for i in range(m):
                 ti[0, i] = xi[i] + 0.5 * h * k1[0, i]
                 ti[1, i] = xd[i] + 0.5 * h * k1[1, i]
@@ -418,7 +404,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 tu[0, r] = u[r] + 0.5 * h * q1[0, r]
                 tu[1, r] = v[r] + 0.5 * h * q1[1, r]
             _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-                     ti[0], ti[1], tu[0], tu[1], k2[0], k2[1], q2[0], q2[1], F, tmp)
+                     ti[0], ti[1], tu[0], tu[1], k2[0], k2[1], q2[0], q2[1], F, tmp, sums)
             for i in range(m):
                 ti[0, i] = xi[i] + 0.5 * h * k2[0, i]
                 ti[1, i] = xd[i] + 0.5 * h * k2[1, i]
@@ -426,7 +412,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 tu[0, r] = u[r] + 0.5 * h * q2[0, r]
                 tu[1, r] = v[r] + 0.5 * h * q2[1, r]
             _rk4_rhs(b, gi, k0 + 1, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-                     ti[0], ti[1], tu[0], tu[1], k3[0], k3[1], q3[0], q3[1], F, tmp)
+                     ti[0], ti[1], tu[0], tu[1], k3[0], k3[1], q3[0], q3[1], F, tmp, sums)
             for i in range(m):
                 ti[0, i] = xi[i] + h * k3[0, i]
                 ti[1, i] = xd[i] + h * k3[1, i]
@@ -434,7 +420,7 @@ def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                 tu[0, r] = u[r] + h * q3[0, r]
                 tu[1, r] = v[r] + h * q3[1, r]
             _rk4_rhs(b, gi, k0 + 2, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
-                     ti[0], ti[1], tu[0], tu[1], k4[0], k4[1], q4[0], q4[1], F, tmp)
+                     ti[0], ti[1], tu[0], tu[1], k4[0], k4[1], q4[0], q4[1], F, tmp, sums)
             for i in range(m):
                 xi[i] += h / 6.0 * (k1[0, i] + 2.0 * k2[0, i] + 2.0 * k3[0, i] + k4[0, i])
                 xd[i] += h / 6.0 * (k1[1, i] + 2.0 * k2[1, i] + 2.0 * k3[1, i] + k4[1, i])
@@ -902,8 +888,7 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
                     av += Ab[j, r] * zs[nv + r]
                 if j > 0:
                     _wheel_sums(Nk[j], dNk[j], xs, vs, ctb[j] != 0.0, sums)
-                f0[j] = (-ktb[j] * (au - sums[0] - rk[j])
-                         - ctb[j] * (av - sums[1] - Vk[j] * sums[2] - rdk[j]))
+                f0[j] = _tyre_law(ktb[j], ctb[j], au, av, sums, Vk[j], rk[j], rdk[j])
             # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
             # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
             # the damper terms only where a tyre has a damper -- the paper's trucks have none)
@@ -996,6 +981,17 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
             sums[0] = s0
             sums[1] = s1
             sums[2] = s2
+
+
+@njit(cache=True, inline="always")
+def _tyre_law(k, c, au, av, sums, V, r, rd):
+    """A wheel's tyre force from its deflection and rate (Eq. 16, 18), before lift-off:
+
+        Delta  = a u - N xi - r                 (au = a u, sums[0] = N xi)
+        Delta' = a u' - N xi' - V N' xi - r' V  (av = a u', sums[1] = N xi', sums[2] = N' xi, rd = r' V)
+        F      = -k Delta - c Delta'            (compressive positive)
+    """
+    return -k * (au - sums[0] - r) - c * (av - sums[1] - V * sums[2] - rd)
 
 
 @njit(cache=True, inline="always")

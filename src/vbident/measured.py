@@ -270,12 +270,25 @@ def measured_time_span(path) -> tuple[float, float]:
 
 def read_measured_csv(path, names: Sequence[str], time: np.ndarray, *,
                       kinds: Sequence[str] | None = None) -> Measured:
-    """Read measured responses from ``path`` and resample channels ``names`` onto ``time``.
+    """Read measured responses from a CSV file and resample channels onto the simulation's times.
 
-    ``names`` are the wanted channels (the sensor names of a scenario), returned in that order;
-    other columns of the file are ignored. ``time`` is the simulation's output time base
-    (equally spaced, from 0). ``kinds`` (one of ``"displacement"``, ``"acceleration"``,
-    ``"strain"`` per name) enables the units sanity check described in the module docstring.
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file: a header ``time,<channel>,...`` and one row per sample (SI units).
+    names : sequence of str
+        The wanted channels (the sensor names of a scenario), returned in that order; other
+        columns of the file are ignored.
+    time : ndarray, shape (T,)
+        The simulation's output time base (equally spaced, from 0).
+    kinds : sequence of str, optional
+        ``"displacement"``, ``"acceleration"`` or ``"strain"`` per name: enables the units
+        sanity check described in the module docstring.
+
+    Returns
+    -------
+    Measured
+        ``values`` (S, T) on ``time``, the channel ``names``, the file's sample interval.
 
     Resampling is linear interpolation (:func:`numpy.interp`) with no anti-alias filter: data
     finer than the simulation is interpolated at the simulation times as it is; data more than

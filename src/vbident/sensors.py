@@ -24,7 +24,10 @@ SENSOR_KINDS = ("displacement", "acceleration", "strain")
 
 @dataclass(frozen=True)
 class Sensor:
-    """A measurement station on the deck (for a beam, ``y`` is ignored)."""
+    """A measurement station on the deck: its ``name`` (a column of the response files), its
+    ``kind`` (``displacement``, ``acceleration`` or ``strain``), its position ``x`` (m along the
+    bridge from the entry support) and ``y`` (m across the deck; ignored on a beam) and its
+    calibration factor ``gain``."""
 
     name: str
     kind: SensorKind
@@ -63,7 +66,9 @@ def sensor_shapes(bridge, sensors: list[Sensor]) -> tuple[np.ndarray, np.ndarray
 def add_noise(responses: np.ndarray, level: float, seed: int) -> np.ndarray:
     """Return ``responses + level * RMS * N(0, 1)`` (Section 4.8); RMS per channel over time.
 
-    ``responses`` has time on its last axis, e.g. (batch, sensors, steps) or (sensors, steps).
+    ``responses`` has time on its last axis, e.g. (batch, sensors, steps) or (sensors, steps);
+    ``level`` is a fraction (0.05: 5 %); ``seed`` (an integer >= 0) seeds the generator, so the
+    same seed gives the same noise.
     """
     if not (np.isfinite(level) and level >= 0):
         raise ValueError(f"noise level must be >= 0 (a fraction: 0.05 is 5 %), got {level!r}")

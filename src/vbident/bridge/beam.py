@@ -105,31 +105,29 @@ class BeamBridge(LineBeam):
         return x, ((x >= 0.0) & (x <= self.length))[:, None]
 
     def shapes_at(self, x, y=None) -> np.ndarray:
-        """Phi_n(x), shape (points, modes); zero off the span."""
+        """Phi_n(x) at positions ``x`` (m along the span), shape (points, modes); zero off the
+        span. ``y`` (lateral position) is accepted and ignored: a line deck."""
         x, on = self._on(x)
         return np.where(on, self._amp * np.sin(np.outer(x, self._k)), 0.0)
 
     def slopes_at(self, x, y=None) -> np.ndarray:
-        """dPhi_n/dx, shape (points, modes); zero off the span."""
+        """dPhi_n/dx at positions ``x`` (m), shape (points, modes); zero off the span; ``y`` ignored."""
         x, on = self._on(x)
         return np.where(on, self._amp * self._k * np.cos(np.outer(x, self._k)), 0.0)
 
     def curvatures_at(self, x, y=None) -> np.ndarray:
-        """d2Phi_n/dx2, shape (points, modes); zero off the span."""
+        """d2Phi_n/dx2 at positions ``x`` (m), shape (points, modes); zero off the span; ``y`` ignored."""
         x, on = self._on(x)
         return np.where(on, -self._amp * self._k**2 * np.sin(np.outer(x, self._k)), 0.0)
 
     def strains_at(self, x, y=None) -> np.ndarray:
-        """Bottom-fibre strain of each mode, c * Phi_n'' (tension positive)."""
+        """Bottom-fibre strain of each mode at positions ``x`` (m), c * Phi_n'' (tension positive),
+        (points, modes); ``y`` ignored."""
         if self.bottom_fibre is None:
             raise ValueError("bottom_fibre is needed for strain on a beam bridge")
         return self.bottom_fibre * self.curvatures_at(x)
 
     # ----------------------------------------------------------------- helpers
-    def static_midspan_deflection(self, load: float) -> float:
-        """P L^3 / (48 E I) for a downward load P at midspan (returned as a positive number)."""
-        return load * self.length**3 / (48.0 * self.youngs_modulus * self.second_moment)
-
     def to_modal(self, n_nodes: int = 201) -> ModalBridge:
         """The same modes sampled on ``n_nodes`` equally spaced nodes along the span (a line deck),
         with strain shapes when ``bottom_fibre`` is set."""

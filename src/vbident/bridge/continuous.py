@@ -437,19 +437,21 @@ class ContinuousBeamBridge(LineBeam):
         return out
 
     def shapes_at(self, x, y=None) -> np.ndarray:
-        """Phi_n(x), shape (points, modes); zero off the bridge."""
+        """Phi_n(x) at positions ``x`` (m from the entry support), shape (points, modes); zero off
+        the bridge. ``y`` (lateral position) is accepted and ignored: a line deck."""
         return self._evaluate(x, 0)
 
     def slopes_at(self, x, y=None) -> np.ndarray:
-        """dPhi_n/dx, shape (points, modes); zero off the bridge."""
+        """dPhi_n/dx at positions ``x`` (m), shape (points, modes); zero off the bridge; ``y`` ignored."""
         return self._evaluate(x, 1)
 
     def curvatures_at(self, x, y=None) -> np.ndarray:
-        """d2Phi_n/dx2, shape (points, modes); zero off the bridge."""
+        """d2Phi_n/dx2 at positions ``x`` (m), shape (points, modes); zero off the bridge; ``y`` ignored."""
         return self._evaluate(x, 2)
 
     def strains_at(self, x, y=None) -> np.ndarray:
-        """Bottom-fibre strain of each mode, c * Phi_n'' (tension positive), (points, modes)."""
+        """Bottom-fibre strain of each mode at positions ``x`` (m), c * Phi_n'' (tension positive),
+        (points, modes); ``y`` ignored."""
         if self.bottom_fibre is None:
             raise ValueError("bottom_fibre is needed for strain on a continuous beam bridge")
         return self.bottom_fibre * self._evaluate(x, 2)
@@ -499,7 +501,8 @@ class ContinuousBeamBridge(LineBeam):
                                  mass_per_length: float) -> np.ndarray:
         """Exact dynamic stiffness (4, 4) of one uniform span on (w1, theta1, w2, theta2), end
         forces (F1, M1, F2, M2) = (EI w'''(0), -EI w''(0), -EI w'''(L), EI w''(L)); at
-        omega = 0 the static stiffness matrix."""
+        omega = 0 the static stiffness matrix. ``omega`` (rad/s), ``length`` (m),
+        ``bending_stiffness`` EI (N m^2), ``mass_per_length`` (kg/m)."""
         beta = (float(omega) ** 2 * mass_per_length / bending_stiffness) ** 0.25
         return _member_stiffness(np.array([beta * length]), length, bending_stiffness)[0]
 

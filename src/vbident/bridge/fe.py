@@ -165,11 +165,6 @@ class GirderModel:
         """Lateral positions of the girder lines (m)."""
         return self.overhang + self.girder_spacing * np.arange(self.girders)
 
-    @property
-    def girder_z(self) -> float:
-        """Height of the girder centroid below the deck mid-surface (negative, m)."""
-        return -(self.deck_thickness / 2 + self.haunch + self.girder_depth - self.girder_centroid)
-
 
 # ============================================================================ meshes
 def _grid(xs: np.ndarray, ys: np.ndarray):

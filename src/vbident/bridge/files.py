@@ -49,7 +49,10 @@ def write_modal_npz(path: str | Path, bridge) -> Path:
 
 
 def read_modal_npz(path: str | Path, *, bottom_fibre: float | None = None) -> ModalBridge:
-    """Read a modal file; every problem is a :class:`DataFileError` naming the file and key."""
+    """Read the modal file at ``path`` (the ``.npz`` layout of docs/modal-files.md); every
+    problem is a :class:`DataFileError` naming the file and key. ``bottom_fibre`` (m): for a
+    line deck without ``strain_shapes``, the distance from the neutral axis to the bottom fibre
+    (strain = bottom_fibre x curvature; :class:`ModalBridge`); None: no strain from curvature."""
     path = Path(path)
     if not path.is_file():
         raise DataFileError(f"modal file {str(path)!r} does not exist")

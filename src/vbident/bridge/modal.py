@@ -66,11 +66,19 @@ class Bridge(Protocol):
     @property
     def has_strain(self) -> bool: ...
 
-    def shapes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+    def shapes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Mode shapes (positive up) at points ``x`` (m along the bridge), ``y`` (m across),
+        shape (points, modes); zero off the bridge."""
+        ...
 
-    def slopes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+    def slopes_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """x-derivatives of the mode shapes at points ``x``, ``y`` (m), (points, modes)."""
+        ...
 
-    def strains_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+    def strains_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bottom longitudinal strain of each mode (tension positive) at points ``x``, ``y`` (m),
+        (points, modes)."""
+        ...
 
 
 def omega_of(bridge: Bridge) -> np.ndarray:
@@ -224,7 +232,7 @@ class ModalBridge:
                            self.quads, self.bottom_fibre)
 
     def with_damping(self, damping_ratios) -> "ModalBridge":
-        """A copy with other modal damping ratios (a scalar applies to all modes)."""
+        """A copy with other modal ``damping_ratios`` (one per mode; a scalar applies to all)."""
         z = np.broadcast_to(np.asarray(damping_ratios, dtype=float), (self.n_modes,)).copy()
         return ModalBridge(self.frequencies_hz, z, self.x, self.y, self.shapes,
                            self.strain_shapes, self.quads, self.bottom_fibre)
@@ -347,11 +355,13 @@ class ModalBridge:
         return self._evaluate(x, y, "shape")
 
     def slopes_at(self, x, y) -> np.ndarray:
-        """x-derivatives ``dPhi_i/dx`` at points, shape (points, modes); zero off the bridge."""
+        """x-derivatives ``dPhi_i/dx`` at points ``x``, ``y`` (m), shape (points, modes); zero off
+        the bridge."""
         return self._evaluate(x, y, "slope")
 
     def strains_at(self, x, y) -> np.ndarray:
-        """Bottom longitudinal strain of each mode at points (tension positive), (points, modes)."""
+        """Bottom longitudinal strain of each mode at points ``x``, ``y`` (m), tension positive,
+        (points, modes)."""
         return self._evaluate(x, y, "strain")
 
 

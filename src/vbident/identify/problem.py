@@ -127,10 +127,6 @@ class IdentificationProblem:
         return [p.key for p in self.parameters]
 
     @property
-    def n_residuals(self) -> int:
-        return self.measured.size
-
-    @property
     def band(self) -> float | None:
         """Low-pass cutoff (Hz) applied to simulated and measured channels; None: full band."""
         return self._band

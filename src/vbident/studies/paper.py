@@ -15,8 +15,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from vbident.bridge import fe
 from vbident.identify import Parameter, Settings, identify
 from vbident.road import iso8608_road, roughness_of_class
@@ -28,7 +26,6 @@ STATIONS = {"S1": (3.2, 2.0), "S2": (6.0, 2.0), "S4": (3.2, 4.0), "S5": (6.0, 4.
 ROUTES = {"R1": 1.0, "R2": 2.0, "R3": 4.0, "R4": 6.0}
 SDOF = {"mass": 5000.0, "stiffness": 1.0e6, "damping": 500.0}
 RESPONSES = {"deflection": "displacement", "acceleration": "acceleration", "strain": "strain"}
-SYMBOL = {"mass": "M", "stiffness": "K", "damping": "C"}
 CONTINUATION = (4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 25.0)
 """The truck's frequency-continuation ladder (Hz): the first band holds the body modes
 (1-3 Hz) and not the wheel hop (~10 Hz, next to the slab's 9.06 Hz)."""
