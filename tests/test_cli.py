@@ -295,3 +295,14 @@ def test_help_texts_keep_their_toml_table_names():
     assert "Identify the [identify] parameters" in text and "override [identify] seed" in text
     assert "only its [bridge] is used" in help_of("modes")
     assert "one [[vehicles]] template per axle configuration and [identify]" in help_of("monitor")
+
+
+def test_identify_settings_that_do_not_go_together_name_the_file_and_table(tmp_path, clean_csv):
+    """Settings refused by vbident.identify.Settings come back as the scenario's own error
+    (BuiltScenario.identification raises ScenarioError), not as a ValueError the CLI catches."""
+    text = (EXAMPLE.parent / "paper_identify.toml").read_text()
+    text = text.replace("[identify]\n", "[identify]\nnoise_target = 1.05\ncontinuation = [4.0, 8.0]\n", 1)
+    scen = tmp_path / "both.toml"
+    scen.write_text(text)
+    result = run("identify", scen, "--measured", clean_csv, "-o", tmp_path / "r.json")
+    assert_input_error(result, str(scen), "identify:", "noise_target is not available with continuation")

@@ -34,11 +34,20 @@ def calls(monkeypatch):
 
         def recording(*args, _compiled=compiled, _kernel=kernel):
             assert _kernel not in recorded, "one kernel call per simulation expected"
-            recorded[_kernel] = tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in args)
+            recorded[_kernel] = tuple(_copied(a) for a in args)
             _compiled(*args)
 
         monkeypatch.setattr(integrate, kernel, recording)
     return recorded
+
+
+def _copied(a):
+    """A copy of a kernel argument: arrays copied, tuples of them (the exact kernel's groups) too."""
+    if isinstance(a, np.ndarray):
+        return np.copy(a)
+    if isinstance(a, tuple):
+        return tuple(_copied(x) for x in a)
+    return a
 
 
 def channel_scale(x):
@@ -60,8 +69,12 @@ def simulate_both(calls, crossing, values=None, names=None, record_states=True):
     res = crossing.simulate(values, names=names, record_states=record_states)
     kernel, reference = REFERENCES[crossing.integrator]
     args = calls.pop(kernel)
-    fresh = [np.full_like(a, np.nan) for a in args[-5:-1]]
-    reference(*args[:-5], *fresh, args[-1])
+    if kernel == "exact_kernel":                    # grouped arguments: the outputs are the last group
+        fresh = [np.full_like(a, np.nan) for a in args[-1]]
+        reference(*args[:-1], tuple(fresh))
+    else:
+        fresh = [np.full_like(a, np.nan) for a in args[-5:-1]]
+        reference(*args[:-5], *fresh, args[-1])
     if record_states:
         ours = [res.responses, res.contact_forces, res.vehicle_displacements, res.vehicle_accelerations]
     else:
@@ -145,8 +158,9 @@ def test_exact_sdof_on_a_beam(calls, record_states):
     crossing, values, names = sdof_crossing("exact", modes=30)
     assert np.any(crossing.omega * crossing.dt > crossing.quasi_static_above)
     ours, ref, args = simulate_both(calls, crossing, values, names, record_states)
-    assert np.unique(args[8]).size == 2                                      # gidx: two geometries
-    assert np.any(args[2][8] > 0) and np.any(args[2][8] == 0)                # both kinds of mode
+    bridge, geometry, vehicles, _, _, control, products, _ = args
+    assert np.unique(geometry[5]).size == 2                                  # gidx: two geometries
+    assert np.any(bridge[2][8] > 0) and np.any(bridge[2][8] == 0)            # both kinds of mode
     assert_agree(ours, ref)
 
 
@@ -158,16 +172,17 @@ def test_exact_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, mon
     crossing = Crossing(slab, [truck], sensors, iso8608_road(256e-6, seed=7), dt=2e-3)
     values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
     ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
-    pl, axd = args[24], args[25]
-    assert args[26]                                                          # accelerating
-    assert np.abs(pl[:, None, :] * axd[args[8]]).max() > 1e4                # the pitch load is exercised
+    pl, axd, gidx = args[2][12], args[1][9], args[1][5]
+    assert args[5][2]                                                        # accelerating
+    assert np.abs(pl[:, None, :] * axd[gidx]).max() > 1e4                   # the pitch load is exercised
     assert_agree(ours, ref)
 
 
 def test_exact_light_vehicle_lifting_off(calls):
     crossing, values, names = lift_off_crossing("exact")
     ours, ref, args = simulate_both(calls, crossing, values, names)
-    assert np.all(args[9][:, :, 0] >= 0) and np.any(args[10] != 0)             # it enters mid-record
+    ev_step, ev_kx = args[1][6], args[1][7]
+    assert np.all(ev_step[:, :, 0] >= 0) and np.any(ev_kx != 0)              # it enters mid-record
     assert_agree(ours, ref)
     for F in (ours[1], ref[1]):
         air = F == 0.0
@@ -188,8 +203,9 @@ def test_exact_with_precomputed_contact_products(calls, model, params):
     crossing = Crossing(bridge, [car], sensors, iso8608_road(64e-6, seed=2), dt=1e-3)
     values = np.linspace(0.7, 1.3, 8)[:, None] * params[name]
     ours, ref, args = simulate_both(calls, crossing, values, [(0, name)])
-    assert np.unique(args[8]).size == 1 and args[39]                           # one geometry: precomputed
-    assert (args[41].shape == (1, 1, 1, 1)) == (model == "sdof")              # E2 only with dampers
+    pre, E1, E2, E3 = args[6]
+    assert np.unique(args[1][5]).size == 1 and pre                           # one geometry: precomputed
+    assert (E2.shape == (1, 1, 1, 1)) == (model == "sdof")                   # E2 only with dampers
     assert_agree(ours, ref)
 
 

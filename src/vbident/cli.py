@@ -270,11 +270,8 @@ def identify(
     if built.identification is None:
         _fail(f"{scenario}: identify: missing (an [identify] table with sensors and parameters)")
     spec = built.identification
-    try:
-        settings = spec.settings(optimizer=optimizer, seed=seed)
-        posterior_settings = spec.posterior_settings(enabled=posterior, seed=seed)
-    except ValueError as exc:
-        _fail(f"{scenario}: identify: {exc}")
+    settings = spec.settings(optimizer=optimizer, seed=seed)          # a ScenarioError names the file
+    posterior_settings = spec.posterior_settings(enabled=posterior, seed=seed)
     crossing = built.crossing()
     kinds = [next(s.kind for s in built.sensors if s.name == n) for n in spec.sensors]
     console = Console(stderr=True)

@@ -679,11 +679,7 @@ than the sums save."""
 
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
-                 Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
-                 xi0, xid0, u0, v0, F0init,
-                 Ps, is_acc, out_every, n_int, pre, E1, E2, E3,
-                 resp, forces, ustore, astore, record_states):
+def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
     """Exact modal and vehicle propagation with first-order-hold contact forces (see
     :func:`modal_foh_coefficients`, :func:`vehicle_foh_matrices` and docs/model.md).
 
@@ -701,6 +697,17 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
     :func:`kink_corrections` (``ev_step`` (G, nc, 2), ``ev_kx, ev_kv`` (G, nc, 2, m)) to the
     force-free state of that step.
 
+    The arguments come in groups (tuples; numba compiles them as well as single arguments):
+
+        bridge   = (omega, zeta, cb)
+        geometry = (Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd)
+        vehicles = (Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct)
+        state0   = (xi0, xid0, u0, v0, F0init)
+        sensors  = (Ps, is_acc)
+        control  = (out_every, n_int, accelerating, record_states)
+        products = (pre, E1, E2, E3)
+        outputs  = (resp, forces, ustore, astore)
+
     Shapes: omega, zeta (m,); cb (12, m) from :func:`modal_foh_coefficients`; Nc, dNc
     (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
     (B, 2nv, nv); W = G1 A^T, PW = Phi W + G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
@@ -713,6 +720,14 @@ def exact_kernel(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev
     of once per batch member; without (many distinct geometries) they are summed here.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
+    omega, zeta, cb = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
+    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
+    xi0, xid0, u0, v0, F0init = state0
+    Ps, is_acc = sensors
+    out_every, n_int, accelerating, record_states = control
+    pre, E1, E2, E3 = products
+    resp, forces, ustore, astore = outputs
     B = gidx.shape[0]
     m = omega.shape[0]
     nc = kt.shape[1]

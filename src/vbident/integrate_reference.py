@@ -234,11 +234,7 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
 
 # ============================================================================ exact (first-order hold)
-def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv,
-                    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, axd, accelerating, A, kt, ct,
-                    xi0, xid0, u0, v0, F0init,
-                    Ps, is_acc, out_every, n_int, pre, E1, E2, E3,
-                    resp, forces, ustore, astore, record_states):
+def exact_reference(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
     """Exact modal and vehicle propagation under first-order-hold forces; same arguments and
     outputs as :func:`vbident.integrate.exact_kernel` (whose shortcuts ``PW = Phi W + G0 A^T``,
     ``Gg = (G0 + G1) g``, ``accelerating`` and the precomputed contact products ``pre, E1, E2,
@@ -273,6 +269,13 @@ def exact_reference(omega, zeta, cb, Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx,
     output times from the equations of motion: xi_dd = p - 2 zeta omega xi_d - omega^2 xi
     (on quasi-static modes the free part's, -2 zeta omega q_d - omega^2 q).
     """
+    omega, zeta, cb = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
+    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
+    xi0, xid0, u0, v0, F0init = state0
+    Ps, is_acc = sensors
+    out_every, n_int, accelerating, record_states = control
+    resp, forces, ustore, astore = outputs
     a11, a12, a21, a22, b0, b1, d0, d1, e, B1, D1, e_h = cb
     nv = g.shape[1]
     eye_c = np.eye(kt.shape[1])

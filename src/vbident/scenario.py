@@ -570,6 +570,7 @@ class Identification:
     the channels, the parameters, the settings; the pydantic table stays in this module."""
 
     _table: IdentifySpec
+    source: str = "scenario"
 
     @property
     def sensors(self) -> list[str]:
@@ -582,13 +583,21 @@ class Identification:
 
     def settings(self, **overrides):
         """:class:`vbident.identify.Settings` from the table; ``overrides`` that are not None
-        replace its keys (the command line's ``--optimizer``, ``--seed``)."""
-        return self._table.settings(**overrides)
+        replace its keys (the command line's ``--optimizer``, ``--seed``). Settings that do not
+        go together are a :class:`~vbident.errors.ScenarioError` naming the file and table."""
+        try:
+            return self._table.settings(**overrides)
+        except ValueError as exc:
+            raise ScenarioError(f"{self.source}: identify: {exc}") from None
 
     def posterior_settings(self, enabled: bool | None = None, seed: int | None = None):
         """:class:`vbident.identify.PosteriorSettings` when the posterior is asked for, else None
-        (``enabled``, ``seed``: the command line's overrides, see :meth:`IdentifySpec.posterior_settings`)."""
-        return self._table.posterior_settings(enabled=enabled, seed=seed)
+        (``enabled``, ``seed``: the command line's overrides, see :meth:`IdentifySpec.posterior_settings`);
+        bad values are a :class:`~vbident.errors.ScenarioError` as for :meth:`settings`."""
+        try:
+            return self._table.posterior_settings(enabled=enabled, seed=seed)
+        except ValueError as exc:
+            raise ScenarioError(f"{self.source}: identify: {exc}") from None
 
     @property
     def keys_given(self) -> frozenset[str]:
@@ -625,7 +634,7 @@ class BuiltScenario:
     @property
     def identification(self) -> Identification | None:
         """The ``[identify]`` table (:class:`Identification`), or None when the scenario has none."""
-        return None if self.spec.identify is None else Identification(self.spec.identify)
+        return None if self.spec.identify is None else Identification(self.spec.identify, self.source)
 
     @property
     def road_class(self) -> str:

@@ -361,12 +361,15 @@ class Crossing:
             pre = B_ >= integrate.PRECOMPUTE_PER_MEMBER * geo.N.shape[0]
             E1, E2, E3 = self._products(geo, h, cb, bool(np.any(veh.c != 0))) if pre else (np.zeros((1, 1, 1, 1)),) * 3
             integrate.exact_kernel(
-                self.omega, self.zeta, cb, geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv,
-                Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
-                c(veh.gravity), c(veh.pitch_load), axd, accelerating, c(veh.A), c(veh.k), c(veh.c),
-                c(q0), c(qd0), c(u0), v0, c(F0),
-                self.Ps, self.is_acc, substeps, n_int, pre, E1, E2, E3,
-                resp, forces, ust, ast, record_states)
+                (self.omega, self.zeta, cb),
+                (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv, axd),
+                (Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
+                 c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
+                (c(q0), c(qd0), c(u0), v0, c(F0)),
+                (self.Ps, self.is_acc),
+                (substeps, n_int, accelerating, record_states),
+                (pre, E1, E2, E3),
+                (resp, forces, ust, ast))
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
