@@ -7,9 +7,10 @@ REV_BEFORE defaults to the commit where issue 16's second session started (367d2
 to the working tree. Each revision's ``src`` is exported with ``git archive`` into a temporary
 folder and imported from there (``PYTHONPATH``) by fresh subprocesses of this interpreter, so
 both run with the same dependencies; the revisions alternate repeat by repeat and each cell is
-the best of the repeats. Cases: issue 16's (batch 200, 50 beam modes of the Yang & Yau section,
-2 % damping, 1 s at 1 ms, a displacement, an acceleration and a strain sensor) -- the SDOF, the
-paper's two-axle truck, and the truck with tyre dampers -- on 1 and 2 numba threads. The first
+the best of the repeats. Cases: issue 16's, those of ``bench_kernel.case`` (batch 200, 50 beam
+modes of the Yang & Yau section, 2 % damping, 1 s at 1 ms, a displacement, an acceleration and a
+strain sensor) -- the SDOF, the paper's two-axle truck, and the truck with tyre dampers -- on 1
+and 2 numba threads. The first
 call of each subprocess compiles or loads the cached kernels and is not timed.
 """
 
@@ -29,25 +30,11 @@ DEFAULT_BEFORE = "367d2ea"
 MEASURE = r"""
 import json, sys, time
 import numpy as np
-from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate
-case, repeat = sys.argv[1], int(sys.argv[2])
-YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
-sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 12.5), Sensor("e", "strain", 12.5)]
-bridge = BeamBridge(**YY, modes=50, damping_ratio=0.02, bottom_fibre=0.5)
-rng = np.random.default_rng(0)
-batch = 200
-if case == "sdof":
-    car = Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=25.0)
-    names = [(0, "mass"), (0, "stiffness"), (0, "damping")]
-    values = np.column_stack([rng.uniform(2000, 20000, batch), rng.uniform(3e5, 3e6, batch),
-                              rng.uniform(50, 5000, batch)])
-else:
-    params = {} if case == "truck" else {"c_tyre_front": 2000.0, "c_tyre_rear": 4000.0}
-    car = Vehicle("two_axle_3d", params, speed=25.0, x0=0.0, y=0.5)
-    names = [(0, "body_mass"), (0, "k_susp_front"), (0, "k_tyre_rear")]
-    values = np.column_stack([rng.uniform(15000, 35000, batch), rng.uniform(4e5, 1e6, batch),
-                              rng.uniform(3e6, 6e6, batch)])
-crossing = Crossing(bridge, [car], sensors, dt=1e-3, duration=1.0)
+sys.path.insert(0, sys.argv[3])                 # this tree's benchmarks: the cases of bench_kernel.py
+from bench_kernel import case
+from vbident import integrate
+name, repeat = sys.argv[1], int(sys.argv[2])
+crossing, names, values = case(name)
 kernel = integrate.exact_kernel
 spent = []
 def wrapped(*args):
@@ -82,7 +69,7 @@ def export(rev: str | None, into: Path) -> Path:
 
 def measure(src: Path, case: str, threads: int, repeat: int) -> dict:
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_NUM_THREADS": str(threads)}
-    out = subprocess.run([sys.executable, "-c", MEASURE, case, str(repeat)], env=env, check=True,
+    out = subprocess.run([sys.executable, "-c", MEASURE, case, str(repeat), str(ROOT / "benchmarks")], env=env, check=True,
                          capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 

@@ -30,7 +30,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from vbident.identify.optimize import (OPTIMIZERS, Settings, Trace, continuation_search, global_search, jacobian,
-                                      polish)
+                                      polish, polish_ladder)
 from vbident.identify.posterior import Posterior, PosteriorSettings, corner_plot, sample_posterior
 from vbident.identify.problem import IdentificationProblem, Parameter
 
@@ -291,15 +291,7 @@ def _local_start(problem: IdentificationProblem, settings: Settings, z0: np.ndar
     continuation ladder), without a global search."""
     if not settings.continuation:
         return polish(problem, settings, z0, trace)
-    bands = list(settings.continuation) + [settings.lowpass]
-    z, f = z0, np.inf
-    try:
-        for band in bands:
-            problem.band = band
-            z, f = polish(problem, settings, z, trace, phase=f"polish {band:g} Hz" if band else "polish")
-    finally:
-        problem.band = settings.lowpass
-    return z, f
+    return polish_ladder(problem, settings, z0, trace)
 
 
 def attach_posterior(result: IdentificationResult, settings: PosteriorSettings | None = None) -> IdentificationResult:

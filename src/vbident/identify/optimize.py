@@ -195,10 +195,21 @@ def continuation_search(problem, settings: Settings, z0: np.ndarray, trace: Trac
     """Global search on the lowest band of ``settings.continuation``, then a polish on each
     wider band and on the final band (``settings.lowpass``, default the full record), whose
     objective is returned."""
-    bands = list(settings.continuation) + [settings.lowpass]
     try:
-        problem.band = bands[0]
-        z, f = global_search(problem, settings, z0, trace, progress)
+        problem.band = settings.continuation[0]
+        z, _ = global_search(problem, settings, z0, trace, progress)
+    finally:
+        problem.band = settings.lowpass
+    return polish_ladder(problem, settings, z, trace)
+
+
+def polish_ladder(problem, settings: Settings, z: np.ndarray, trace: Trace) -> tuple[np.ndarray, float]:
+    """A polish on each band of ``settings.continuation`` in turn and on the final band
+    (``settings.lowpass``, default the full record), each from the last one's optimum; returns
+    the final band's optimum and objective (the problem is left on the final band)."""
+    bands = list(settings.continuation) + [settings.lowpass]
+    f = np.inf
+    try:
         for band in bands:
             problem.band = band
             z, f = polish(problem, settings, z, trace, phase=f"polish {band:g} Hz" if band else "polish")
