@@ -69,12 +69,8 @@ def simulate_both(calls, crossing, values=None, names=None, record_states=True):
     res = crossing.simulate(values, names=names, record_states=record_states)
     kernel, reference = REFERENCES[crossing.integrator]
     args = calls.pop(kernel)
-    if kernel == "exact_kernel":                    # grouped arguments: the outputs are the last group
-        fresh = [np.full_like(a, np.nan) for a in args[-1]]
-        reference(*args[:-1], tuple(fresh))
-    else:
-        fresh = [np.full_like(a, np.nan) for a in args[-5:-1]]
-        reference(*args[:-5], *fresh, args[-1])
+    fresh = [np.full_like(a, np.nan) for a in args[-1]]     # the outputs: the last group
+    reference(*args[:-1], tuple(fresh))
     if record_states:
         ours = [res.responses, res.contact_forces, res.vehicle_displacements, res.vehicle_accelerations]
     else:
@@ -115,7 +111,7 @@ def lift_off_crossing(integrator):
 def test_newmark_sdof_on_a_beam(calls, record_states):
     crossing, values, names = sdof_crossing("newmark")
     ours, ref, args = simulate_both(calls, crossing, values, names, record_states)
-    assert np.unique(args[7]).size == 2                                      # gidx: two geometries
+    assert np.unique(args[1][5]).size == 2                                   # gidx: two geometries
     assert_agree(ours, ref)
 
 
@@ -129,10 +125,10 @@ def test_newmark_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, m
                         integrator="newmark")
     values = np.array([[24808.0, 3.0], [20000.0, 4.5]])
     ours, ref, args = simulate_both(calls, crossing, values, [(0, "body_mass"), (0, "y")])
-    pl, axd, gidx = args[12], args[13], args[7]
+    pl, axd, gidx = args[2][4], args[1][6], args[1][5]
     pitch = pl[:, None, :] * axd[gidx]                                      # the inertial pitch load
     assert np.abs(pitch).max() > 1e4                                        # N m: it is exercised
-    assert np.abs(args[5]).max() > 0                                        # and the road is rough
+    assert np.abs(args[1][3]).max() > 0                                     # and the road is rough
     assert_agree(ours, ref)
 
 

@@ -52,7 +52,7 @@ BETA = 0.25
 GAMMA = 0.5
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
     """Solve H[a, a] F[a] = rhs[a] on the active set a by Gaussian elimination with partial
     pivoting (n_c is a handful); F is zero outside the active set. ``work``, ``piv_rhs`` and
@@ -99,7 +99,7 @@ def _solve_small(H, rhs, active, F, work, piv_rhs, idx):
         F[idx[r]] = piv_rhs[r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _write_outputs(resp, forces, b, o, Ps, is_acc, disp, accel, F):
     """Output sample o of member b: each sensor's shape row times the modal displacements
     (displacement and strain sensors) or accelerations (accelerometers); the contact forces."""
@@ -116,7 +116,7 @@ def _write_outputs(resp, forces, b, o, Ps, is_acc, disp, accel, F):
         forces[b, j, o] = F[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact_forces(H, f0, active, F, work, piv, idx):
     """The contact forces of one implicit step, H F = f0 with lift-off (Eq. 18, F >= 0), by an
     active set: every wheel starts in contact; wheels whose force comes out tensile are released
@@ -151,6 +151,13 @@ def _contact_forces(H, f0, active, F, work, piv, idx):
             F[j] = 0.0
 
 
+@njit(cache=True)
+def _contact_forces_outlined(H, f0, active, F, work, piv, idx):
+    """:func:`_contact_forces` as a call of its own, for the exact kernel's rare fallback: the
+    Newmark kernel inlines it (its every step), the exact kernel would only pay compile time."""
+    _contact_forces(H, f0, active, F, work, piv, idx)
+
+
 @njit(cache=True, inline="always")
 def _all_in_contact(H, f0, F, work, rhs):
     """The contact forces with every wheel on the road, H F = f0 by Gaussian elimination
@@ -180,12 +187,13 @@ def _all_in_contact(H, f0, F, work, rhs):
 
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-                   Sinv, C, K, g, pl, axd, A, kt, ct, Z,
-                   xi0, xid0, xidd0, u0, v0, a0, F0init,
-                   Ps, is_acc, dt, out_every, n_int,
-                   resp, forces, ustore, astore, record_states):
+def newmark_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs):
     """Newmark average acceleration, condensed on the contact forces (see module docstring).
+
+    The arguments come in groups: bridge = (omega, zeta); geometry = (Nc, dNc, Vc, rc, rdc,
+    gidx, axd); vehicles = (Sinv, C, K, g, pl, A, kt, ct, Z); state0 = (xi0, xid0, xidd0, u0,
+    v0, a0, F0init); sensors = (Ps, is_acc); control = (dt, out_every, n_int, record_states);
+    outputs = (resp, forces, ustore, astore).
 
     Shapes: omega, zeta (m,); Nc, dNc (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc);
     gidx (B,); Sinv, C, K (B, nv, nv) with Sinv = (M + gamma dt C + beta dt^2 K)^-1; g (B, nv);
@@ -195,6 +203,13 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
     (B, m), u0, v0, a0 (B, nv), F0init (B, nc); Ps (S, m) sensor shapes, is_acc (S,) bool.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
+    omega, zeta = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, axd = geometry
+    Sinv, C, K, g, pl, A, kt, ct, Z = vehicles
+    xi0, xid0, xidd0, u0, v0, a0, F0init = state0
+    Ps, is_acc = sensors
+    dt, out_every, n_int, record_states = control
+    resp, forces, ustore, astore = outputs
     B = gidx.shape[0]
     m = omega.shape[0]
     nc = kt.shape[1]
@@ -313,7 +328,7 @@ def newmark_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
                         astore[b, r, o] = a[r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd, A, kt, ct,
              xi, xd, u, v, dxi, dxd, du, dv, F, tmp, sums):
     """Right-hand side of the coupled first-order system at geometry index k."""
@@ -351,13 +366,20 @@ def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd
 
 
 @njit(cache=True, parallel=True)
-def rk4_kernel(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-               Minv, C, K, g, pl, axd, A, kt, ct,
-               xi0, xid0, u0, v0,
-               Ps, is_acc, h, out_every, n_int,
-               resp, forces, ustore, astore, record_states):
+def rk4_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs):
     """Classical RK4 with internal step h; geometry arrays are sampled every h/2
-    (index 2n at t_n, 2n+1 at t_n + h/2), shape (G, 2 n_int + 1, ...)."""
+    (index 2n at t_n, 2n+1 at t_n + h/2), shape (G, 2 n_int + 1, ...). The arguments come in
+    groups as for :func:`newmark_kernel`: bridge = (omega, zeta); geometry = (Nc, dNc, Vc, rc,
+    rdc, gidx, axd); vehicles = (Minv, C, K, g, pl, A, kt, ct); state0 = (xi0, xid0, u0, v0);
+    sensors = (Ps, is_acc); control = (h, out_every, n_int, record_states); outputs = (resp,
+    forces, ustore, astore)."""
+    omega, zeta = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, axd = geometry
+    Minv, C, K, g, pl, A, kt, ct = vehicles
+    xi0, xid0, u0, v0 = state0
+    Ps, is_acc = sensors
+    h, out_every, n_int, record_states = control
+    resp, forces, ustore, astore = outputs
     B = gidx.shape[0]
     m = omega.shape[0]
     nc = kt.shape[1]
@@ -947,7 +969,7 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
             if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
                 F[0] = max(f0[0] / H[0, 0], 0.0)
             elif not _all_in_contact(H, f0, F, work, piv):
-                _contact_forces(H, f0, active, F, work, piv, idx)
+                _contact_forces_outlined(H, f0, active, F, work, piv, idx)
             # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
             # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
             # (the other wheels' forces first, wheel by wheel over contiguous mode rows)

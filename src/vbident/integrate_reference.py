@@ -86,11 +86,7 @@ def _contact_forces(H, F0):
     return np.where(F < 0.0, 0.0, F)
 
 
-def newmark_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-                      Sinv, C, K, g, pl, axd, A, kt, ct, Z,
-                      xi0, xid0, xidd0, u0, v0, a0, F0init,
-                      Ps, is_acc, dt, out_every, n_int,
-                      resp, forces, ustore, astore, record_states):
+def newmark_reference(bridge, geometry, vehicles, state0, sensors, control, outputs):
     """Newmark average acceleration (beta = 1/4, gamma = 1/2) on the coupled system, each step
     condensed onto the contact forces; same arguments and outputs as
     :func:`vbident.integrate.newmark_kernel` (``Sinv = (M + gamma dt C + beta dt^2 K)^-1``,
@@ -121,6 +117,13 @@ def newmark_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
     (k, c, V multiply rows), solved with lift-off by :func:`_contact_forces`.
     """
+    omega, zeta = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, axd = geometry
+    Sinv, C, K, g, pl, A, kt, ct, Z = vehicles
+    xi0, xid0, xidd0, u0, v0, a0, F0init = state0
+    Ps, is_acc = sensors
+    dt, out_every, n_int, record_states = control
+    resp, forces, ustore, astore = outputs
     b2 = BETA * dt * dt                             # beta dt^2
     g1 = GAMMA * dt                                 # gamma dt
     two_zeta_omega = 2.0 * zeta * omega
@@ -194,11 +197,7 @@ def _rk4_rhs(k, state, omega, zeta, Nc, dNc, Vc, rc, rdc, gidx, Minv, C, K, g, p
     return (xi_d, xi_dd, u_d, u_dd), F
 
 
-def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
-                  Minv, C, K, g, pl, axd, A, kt, ct,
-                  xi0, xid0, u0, v0,
-                  Ps, is_acc, h, out_every, n_int,
-                  resp, forces, ustore, astore, record_states):
+def rk4_reference(bridge, geometry, vehicles, state0, sensors, control, outputs):
     """Classical fourth-order Runge-Kutta with step h; same arguments and outputs as
     :func:`vbident.integrate.rk4_kernel` (``Minv = M^-1``; geometry sampled every h/2: index
     2n at t_n, 2n + 1 at t_n + h/2). Fills the outputs in place; returns None.
@@ -209,6 +208,13 @@ def rk4_reference(omega, zeta, Nc, dNc, Vc, rc, rdc, gidx,
 
     Output samples (every ``out_every`` steps) take the accelerations and forces of f(t_n, y_n).
     """
+    omega, zeta = bridge
+    Nc, dNc, Vc, rc, rdc, gidx, axd = geometry
+    Minv, C, K, g, pl, A, kt, ct = vehicles
+    xi0, xid0, u0, v0 = state0
+    Ps, is_acc = sensors
+    h, out_every, n_int, record_states = control
+    resp, forces, ustore, astore = outputs
     args = (omega, zeta, Nc, dNc, Vc, rc, rdc, gidx, Minv, C, K, g, pl, axd, A, kt, ct)
 
     def f(k, y):
