@@ -306,3 +306,13 @@ def test_identify_settings_that_do_not_go_together_name_the_file_and_table(tmp_p
     scen.write_text(text)
     result = run("identify", scen, "--measured", clean_csv, "-o", tmp_path / "r.json")
     assert_input_error(result, str(scen), "identify:", "noise_target is not available with continuation")
+
+
+def test_sensitivity_of_a_parameter_at_zero_is_an_input_error(tmp_path):
+    """The library's argument errors are InputError (a VbidentError): the CLI reports them with
+    exit code 2 and no traceback, without catching ValueError itself."""
+    text = (EXAMPLE.parent / "paper_identify.toml").read_text()
+    scen = tmp_path / "zero.toml"
+    scen.write_text(text.replace("damping = 500.0", "damping = 0.0", 1))
+    result = run("sensitivity", scen, "-o", tmp_path / "s.png")
+    assert_input_error(result, "nominal value 0")

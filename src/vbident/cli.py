@@ -393,10 +393,7 @@ def sensitivity(
     _check_out("-o/--output", output, ".png")
     built = load_scenario(scenario)
     _note_compile(built.crossing())
-    try:
-        result = run_sensitivity(built.crossing(), default_parameters(built), step=step)
-    except ValueError as exc:
-        _fail(f"{scenario}: {exc}")
+    result = run_sensitivity(built.crossing(), default_parameters(built), step=step)   # InputError: reported
     typer.echo(result.table())
     _offscreen()
     plot_sensitivity(result, title=str(scenario.name), path=output)

@@ -17,6 +17,11 @@ class DataFileError(VbidentError):
     """A data file (modal file, road profile, measured responses) is invalid."""
 
 
+class InputError(VbidentError, ValueError):
+    """A library function was given an argument it cannot use (also a ``ValueError``, for
+    callers that catch those); the command line reports it like any other input error."""
+
+
 def did_you_mean(word, options) -> str:
     """``"; did you mean 'x'?"`` naming the option closest to ``word`` (difflib, cutoff 0.6), or
     ``""`` when none is close (or ``word`` is not a string, or longer than 100 characters): the

@@ -255,14 +255,16 @@ def newmark_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs
                 astore[b, r, 0] = a[r]
         for n in range(n_int):
             k = n + 1
-            # ---- bridge predictors and the force-free solution
+            # ---- bridge predictors and the force-free solution (Eq. 8 with Newmark's beta, gamma):
+            #      xi_p = xi + dt xi' + (1/2 - beta) dt^2 xi'',  xi''_0 = -(2 zeta omega xi'_p + omega^2 xi_p) / s
             for i in range(m):
                 xp[i] = xi[i] + dt * xd[i] + (0.5 - BETA) * dt * dt * xa[i]
                 vp[i] = xd[i] + (1.0 - GAMMA) * dt * xa[i]
                 xa0[i] = -(2.0 * zeta[i] * omega[i] * vp[i] + omega[i] * omega[i] * xp[i]) * s_inv[i]
                 xs[i] = xp[i] + bdt2 * xa0[i]
                 vs[i] = vp[i] + gdt * xa0[i]
-            # ---- vehicle predictors and the force-free solution
+            # ---- vehicle predictors and the force-free solution (Eq. 3):
+            #      u''_0 = Sinv (g + pl a_x - C u'_p - K u_p),  Sinv = (M + gamma dt C + beta dt^2 K)^-1
             for r in range(nv):
                 up[r] = u[r] + dt * v[r] + (0.5 - BETA) * dt * dt * a[r]
                 vvp[r] = v[r] + (1.0 - GAMMA) * dt * a[r]
@@ -278,7 +280,8 @@ def newmark_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs
                 av0[r] = acc
                 us[r] = up[r] + bdt2 * acc
                 vsv[r] = vvp[r] + gdt * acc
-            # ---- contact forces: H F = F0
+            # ---- contact forces (Eq. 16, 18): f0 = -k Delta_0 - c Delta'_0 in the force-free state,
+            #      H = I + k beta dt^2 (Z + N D N^T) + c (gamma dt (Z + N D N^T) + V beta dt^2 N' D N^T)
             for j in range(nc):
                 au = 0.0
                 av = 0.0

@@ -37,6 +37,8 @@ from typing import Sequence
 
 import numpy as np
 
+from vbident.errors import InputError
+
 __all__ = ["SensitivityResult", "sensitivity", "plot_sensitivity", "default_parameters"]
 
 
@@ -147,33 +149,33 @@ def sensitivity(crossing, parameters: Sequence[tuple[int, str]], step: float = 0
     """
     step = float(step)
     if not (math.isfinite(step) and step > -1.0 and step != 0.0):
-        raise ValueError(f"step must be a finite, non-zero relative change > -1 (0.10 is 10 %), got {step!r}")
+        raise InputError(f"step must be a finite, non-zero relative change > -1 (0.10 is 10 %), got {step!r}")
     keys = []
     for item in parameters:
         try:
             i, name = item
         except (TypeError, ValueError):
-            raise ValueError(f"a parameter is a (vehicle index, name) pair, got {item!r}") from None
+            raise InputError(f"a parameter is a (vehicle index, name) pair, got {item!r}") from None
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-            raise ValueError(f"vehicle index must be an integer, got {i!r} in {item!r}")
+            raise InputError(f"vehicle index must be an integer, got {i!r} in {item!r}")
         keys.append((int(i), str(name)))
     if not keys:
-        raise ValueError("no parameters to vary")
+        raise InputError("no parameters to vary")
     if len(set(keys)) != len(keys):
         dup = next(k for k in keys if keys.count(k) > 1)
-        raise ValueError(f"parameter {dup} is given more than once")
+        raise InputError(f"parameter {dup} is given more than once")
     vehicles = crossing.vehicles
     values = []
     for i, name in keys:
         if not 0 <= i < len(vehicles):
-            raise ValueError(f"parameter {(i, name)}: there is no vehicle {i} "
+            raise InputError(f"parameter {(i, name)}: there is no vehicle {i} "
                              f"(vehicles: 0..{len(vehicles) - 1})")
         if name not in vehicles[i].parameter_names:
-            raise ValueError(f"parameter {(i, name)}: vehicle {i} has no parameter {name!r} "
+            raise InputError(f"parameter {(i, name)}: vehicle {i} has no parameter {name!r} "
                              f"(allowed: {', '.join(vehicles[i].parameter_names)})")
         v = float(vehicles[i].value(name))
         if v == 0.0:
-            raise ValueError(f"parameter {(i, name)} has nominal value 0: a relative step leaves it at 0 "
+            raise InputError(f"parameter {(i, name)} has nominal value 0: a relative step leaves it at 0 "
                              "and d r / d ln p is undefined; give it a non-zero nominal value or leave it out")
         values.append(v)
     nominal_values = np.array(values)

@@ -27,6 +27,7 @@ import numpy as np
 
 from vbident import integrate
 from vbident.bridge.modal import omega_of
+from vbident.errors import InputError
 from vbident.interaction import (ContactGeometry, Motion, contact_geometry, rk4_stable_step,
                                  stack_vehicles, static_equilibrium)
 from vbident.road import SmoothRoad
@@ -130,13 +131,13 @@ class Crossing:
                  dt: float, duration: float | None = None, integrator: str = "exact",
                  substeps: int | None = None, quasi_static_above: float = QUASI_STATIC_ABOVE):
         if not vehicles:
-            raise ValueError("at least one vehicle is needed")
+            raise InputError("at least one vehicle is needed")
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be > 0, got {dt!r}")
+            raise InputError(f"dt must be > 0, got {dt!r}")
         if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator {integrator!r} is not one of {', '.join(INTEGRATORS)}")
+            raise InputError(f"integrator {integrator!r} is not one of {', '.join(INTEGRATORS)}")
         if substeps is not None and int(substeps) < 1:
-            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+            raise InputError(f"substeps must be >= 1, got {substeps!r}")
         self.bridge = bridge
         self.vehicles = tuple(vehicles)
         self.sensors = tuple(sensors)
@@ -148,7 +149,7 @@ class Crossing:
         if duration is None:
             duration = self.default_duration()
         if not (np.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be > 0, got {duration!r} (do the vehicles reach the bridge?)")
+            raise InputError(f"duration must be > 0, got {duration!r} (do the vehicles reach the bridge?)")
         self.duration = float(duration)
         self.n_out = int(round(self.duration / self.dt)) + 1
         self.time = np.arange(self.n_out) * self.dt
@@ -175,7 +176,7 @@ class Crossing:
         for i, v in enumerate(self.vehicles):
             t = time_to_leave(v, self.bridge.x_end)
             if not np.isfinite(t):
-                raise ValueError(f"vehicle {i} stops (or its speed profile ends) before it has left the "
+                raise InputError(f"vehicle {i} stops (or its speed profile ends) before it has left the "
                                  f"bridge: give a duration")
             times.append(t)
         return max(times)
@@ -210,7 +211,7 @@ class Crossing:
             for c, key in enumerate(names):
                 key = (int(key[0]), str(key[1]))
                 if key not in valid:
-                    raise ValueError(f"unknown parameter {key}: vehicle {key[0]} has "
+                    raise InputError(f"unknown parameter {key}: vehicle {key[0]} has "
                                      f"{', '.join(self.vehicles[key[0]].parameter_names) if 0 <= key[0] < len(self.vehicles) else 'no such vehicle'}")
                 per[key[0]][key[1]] = values[:, c].astype(float)
         return per
@@ -254,10 +255,10 @@ class Crossing:
         else:
             values_arr = np.atleast_2d(np.asarray(values, dtype=float))
             if names is None or values_arr.shape[1] != len(names):
-                raise ValueError(f"values has {values_arr.shape[1]} columns but names has "
+                raise InputError(f"values has {values_arr.shape[1]} columns but names has "
                                  f"{0 if names is None else len(names)} entries")
             if not np.all(np.isfinite(values_arr)):
-                raise ValueError("parameter values must be finite")
+                raise InputError("parameter values must be finite")
         B = values_arr.shape[0]
         per = self._batch_params(values_arr if names else None, names, B)
         for i, p in enumerate(per):
@@ -265,11 +266,11 @@ class Crossing:
             for n, arr in p.items():
                 rule = model.sign_rule(n)
                 if breaks_sign(rule, arr):
-                    raise ValueError(f"vehicle {i} parameter {n!r} must be {rule}")
+                    raise InputError(f"vehicle {i} parameter {n!r} must be {rule}")
         for i, v in enumerate(self.vehicles):
             if v.speed_profile is not None and any(int(k[0]) == i and k[1] in ("speed", "acceleration")
                                                    for k in names):
-                raise ValueError(f"vehicle {i} follows a speed profile: its speed and acceleration "
+                raise InputError(f"vehicle {i} follows a speed profile: its speed and acceleration "
                                  "cannot be varied")
         veh = self._vehicle_matrices(per)
         nc = veh.A.shape[1]
@@ -317,7 +318,7 @@ class Crossing:
         invalid = np.any(Fs < 0, axis=1)
         if np.any(invalid) and strict:
             b, j = np.argwhere(Fs < 0)[0]
-            raise ValueError(f"wheel {self.contact_labels[j]} is not pressed onto the road in static "
+            raise InputError(f"wheel {self.contact_labels[j]} is not pressed onto the road in static "
                              f"equilibrium (force {Fs[b, j]:.4g} N): check the vehicle's parameters")
         F0 = Fs + veh.c * (V0 * np.einsum("bjm,bm->bj", dN0, xi0) + rd0)
         F0 = np.maximum(F0, 0.0)
