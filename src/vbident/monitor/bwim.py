@@ -20,7 +20,8 @@ with every channel divided by the RMS of its record, so that strain (~1e-5) and 
 shared equally by its axles: the group's column is the mean of its axles' columns). The gross weight is the sum of the fitted weights.
 
 Influence lines come from the bridge's modes (mass-normalised, ``Phi^T M Phi = I``): the static
-solution of ``omega_i^2 xi_i = Phi_i^T F`` for a unit downward load gives
+solution of ``omega_i^2 xi_i = -Phi_i^T F`` for a unit downward load ``F = 1`` N (compressive
+positive, the contact-force sign of docs/architecture.md) gives
 
     IL_s(x, y) = - sum_i R_i(s) Phi_i(x, y) / omega_i^2                       (influence_lines)
 
