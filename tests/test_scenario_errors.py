@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 
 import vbident
+import vbident.scenario as scenario_module
 from vbident.bridge import ModalBridge
 from vbident.bridge.files import write_modal_npz
 from vbident.errors import DataFileError, ScenarioError
@@ -628,3 +630,51 @@ def test_one_did_you_mean_for_scenarios_and_event_files():
     assert did_you_mean("lenght", ["length", "modes"]) == "; did you mean 'length'?"
     assert did_you_mean("zzz", ["length"]) == ""
     assert did_you_mean(3, ["length"]) == "" and did_you_mean("l" * 101, ["l" * 101]) == ""
+
+
+# ---------------------------------------------------------------------------- hostile files
+# Inputs that once crashed the reader with a Python traceback (issue 18's fuzzing campaign),
+# kept as regression cases: each is one ScenarioError naming the file (and the key).
+_BASE = (Path(__file__).resolve().parents[1] / "src" / "vbident" / "examples" / "paper_identify.toml").read_text()
+HOSTILE = {
+    "nested 1,000 deep": (_BASE + "\nx = " + "[" * 1000 + "]" * 1000 + "\n", "nested too deeply"),
+    "an integer of 4,401 digits": (_BASE.replace("damping = 500.0", "damping = 1" + "0" * 4400, 1), "4300 digits"),
+    "an integer too large for a float": (_BASE.replace("mass = 5000.0", "mass = 1" + "0" * 400, 1),
+                                         "vehicles[0].mass: an integer of 401 digits is not allowed"),
+    "latin-1 text": (_BASE.replace("# ", "# caf\u00e9 ", 1), "not a UTF-8 text file"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOSTILE))
+def test_a_hostile_scenario_file_is_one_scenario_error(tmp_path, name):
+    text, expected = HOSTILE[name]
+    path = tmp_path / "s.toml"
+    path.write_bytes(text.encode("latin-1") if name == "latin-1 text" else text.encode("utf-8"))
+    with pytest.raises(ScenarioError, match=re.escape(expected)) as err:
+        load_scenario(path)
+    assert str(path) in str(err.value) and len(str(err.value)) < 500
+
+
+def test_a_byte_order_mark_is_accepted_as_in_csv_and_event_files(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + _BASE.encode("utf-8"))
+    assert load_scenario(path).spec == validate_scenario(tomllib.loads(_BASE), str(path))
+
+
+def test_files_that_are_not_scenarios_are_named_for_what_they_are(tmp_path, monkeypatch):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ScenarioError, match="is not a regular file"):
+        load_scenario(fifo)
+    with pytest.raises(ScenarioError, match="is a folder"):
+        load_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match="cannot be read"):
+        load_scenario(Path("/proc/self/mem"))
+    with pytest.raises(ScenarioError, match=r"cannot be read \(File name too long\)") as err:
+        load_scenario(tmp_path / ("a" * 5000 + ".toml"))
+    assert len(str(err.value)) < 400                                    # the name is cut
+    big = tmp_path / "big.toml"
+    big.write_text(_BASE)
+    monkeypatch.setattr(scenario_module, "MAX_SCENARIO_BYTES", 100)
+    with pytest.raises(ScenarioError, match="a scenario file may have at most 100"):
+        load_scenario(big)

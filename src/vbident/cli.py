@@ -45,10 +45,15 @@ def _offscreen() -> None:
 def _scenario_file(path: Path) -> Path:
     """Argument callback: a scenario that is not a file is refused before the library (and its
     numerical imports) loads; the messages are the scenario reader's."""
-    if path.is_dir():
-        _fail(f"{path}: is a folder, not a scenario file")
-    if not path.is_file():
-        _fail(f"{path}: the scenario file does not exist")
+    try:
+        if path.is_dir():
+            _fail(f"{path}: is a folder, not a scenario file")
+        if not path.exists():
+            _fail(f"{path}: the scenario file does not exist")
+        if not path.is_file():
+            _fail(f"{path}: is not a regular file (a scenario is a TOML text file)")
+    except OSError as exc:                          # e.g. a file name too long for the system
+        _fail(f"{str(path)[:120]}...: cannot be read ({exc.strerror or exc})")
     return path
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -905,18 +906,71 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
     return built
 
 
+MAX_SCENARIO_BYTES = 10_000_000
+"""A scenario file larger than this is refused before it is read (a scenario is a few kB; its
+profiles and modal data live in files of their own)."""
+
+
+def _shown_path(path: Path) -> str:
+    """The path for a message, cut to a readable length."""
+    text = str(path)
+    return text if len(text) <= 200 else f"{text[:120]}...{text[-60:]} ({len(text)} characters)"
+
+
 def _read_toml(path: Path) -> dict:
-    source = str(path)
-    if path.is_dir():
-        raise ScenarioError(f"{source}: is a folder, not a scenario file")
-    if not path.is_file():
-        raise ScenarioError(f"{source}: the scenario file does not exist")
+    """The parsed scenario file; every way a file can fail to be one -- missing, a folder or
+    another non-regular file, unreadable, too large, not UTF-8 (a byte-order mark is accepted),
+    not TOML, nested beyond the parser's depth, an integer too long to parse or too large for a
+    float -- is one ScenarioError naming the file (and the key)."""
+    source = _shown_path(path)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+        if path.is_dir():
+            raise ScenarioError(f"{source}: is a folder, not a scenario file")
+        if not path.exists():
+            raise ScenarioError(f"{source}: the scenario file does not exist")
+        if not path.is_file():
+            raise ScenarioError(f"{source}: is not a regular file (a scenario is a TOML text file)")
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"{source}: is {size:,} bytes; a scenario file may have at most "
+                                f"{MAX_SCENARIO_BYTES:,} (profiles and modal data go into files of their own)")
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise ScenarioError(f"{source}: cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
         raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: not valid TOML here: arrays or tables nested too deeply") from None
+    except ValueError as exc:                       # e.g. an integer of more than 4300 digits
+        raise ScenarioError(f"{source}: not valid TOML here: {str(exc)[:200]}") from None
+    where = _too_large_for_a_float(data)
+    if where is not None:
+        key, digits = where
+        raise ScenarioError(f"{source}: {key}: an integer of {digits} digits is not allowed "
+                            f"(a number must fit a float, |x| < {sys.float_info.max:.3g})")
+    return data
+
+
+def _too_large_for_a_float(data, key: str = "") -> tuple[str, int] | None:
+    """(key, digits) of the first integer in ``data`` too large to convert to a float, or None."""
+    if isinstance(data, dict):
+        items = data.items()
+    elif isinstance(data, list):
+        items = ((f"[{i}]", v) for i, v in enumerate(data))
+    else:
+        if isinstance(data, int) and not isinstance(data, bool) and abs(data) > sys.float_info.max:
+            return key, len(str(abs(data)))
+        return None
+    for k, v in items:
+        sub = f"{key}{k}" if str(k).startswith("[") else (f"{key}.{k}" if key else str(k))
+        found = _too_large_for_a_float(v, sub)
+        if found is not None:
+            return found
+    return None
 
 
 def load_bridge(path: str | Path):
