@@ -316,3 +316,16 @@ def test_sensitivity_of_a_parameter_at_zero_is_an_input_error(tmp_path):
     scen.write_text(text.replace("damping = 500.0", "damping = 0.0", 1))
     result = run("sensitivity", scen, "-o", tmp_path / "s.png")
     assert_input_error(result, "nominal value 0")
+
+
+def test_a_simulation_that_overflows_writes_no_file_of_nan(tmp_path):
+    """youngs_modulus = second_moment = 1e300 once gave exit 0 and a CSV of NaN (issue 18)."""
+    text = EXAMPLE.read_text()
+    text = re.sub(r"youngs_modulus = [^\n]+", "youngs_modulus = 1e300", text, count=1)
+    text = re.sub(r"second_moment = [^\n]+", "second_moment = 1e300", text, count=1)
+    scen = tmp_path / "huge.toml"
+    scen.write_text(text)
+    out = tmp_path / "h.csv"
+    result = run("simulate", scen, "-o", out)
+    assert_input_error(result, "non-finite values", "nothing was written")
+    assert not out.exists()

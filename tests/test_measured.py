@@ -392,3 +392,30 @@ def test_units_checked_per_channel_with_its_kind(tmp_path):
     read_measured_csv(path, ["d"], t, kinds=["displacement"])
     msg = _error(path, names=["d", "e"], time=t, kinds=["displacement", "strain"])
     assert "column 'e' (strain)" in msg and "microstrain" in msg
+
+
+# regression cases of issue 18's fuzzing: each crashed with a Python traceback
+def test_a_file_of_only_commas_is_a_data_file_error(tmp_path):
+    path = tmp_path / "commas.csv"
+    path.write_text(",,,\n,,,\n,,,\n")
+    with pytest.raises(DataFileError, match="has no header and no values"):
+        read_measured_csv(path, ["S5_d"], np.arange(0, 1, 0.001))
+
+
+def test_a_channel_of_1e_200_values_is_refused_by_the_units_check(tmp_path):
+    t = np.arange(0, 1.0, 0.001)
+    path = tmp_path / "tiny.csv"
+    path.write_text("time,S5_d\n" + "".join(f"{x},1e-200\n" for x in t))
+    with pytest.raises(DataFileError, match="far below the plausible range"):
+        read_measured_csv(path, ["S5_d"], t, kinds=["displacement"])
+
+
+def test_response_files_refuse_nan_and_names_that_break_the_header(tmp_path):
+    from vbident.csvfiles import write_responses_csv
+    from vbident.errors import InputError
+    t = np.arange(3) * 0.1
+    with pytest.raises(InputError, match="non-finite values"):
+        write_responses_csv(tmp_path / "a.csv", t, ["d"], np.array([[0.0, np.nan, 1.0]]))
+    with pytest.raises(InputError, match="not allowed in a CSV header"):
+        write_responses_csv(tmp_path / "b.csv", t, ["truck,1\nx"], np.zeros((1, 3)))
+    assert not (tmp_path / "a.csv").exists() and not (tmp_path / "b.csv").exists()

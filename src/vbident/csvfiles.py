@@ -6,18 +6,31 @@ from pathlib import Path
 
 import numpy as np
 
-from vbident.errors import DataFileError
+from vbident.errors import DataFileError, InputError
 
 
 def write_responses_csv(path: str | Path, time: np.ndarray, names, values: np.ndarray,
                         extra: dict[str, np.ndarray] | None = None) -> Path:
-    """Write ``values`` (S, T) with their ``names`` beside ``time`` (T,); ``extra`` adds columns."""
+    """Write ``values`` (S, T) with their ``names`` beside ``time`` (T,); ``extra`` adds columns.
+
+    Refused, and nothing written (:class:`~vbident.errors.InputError`): a column name that would
+    break the header (a comma, a quote or a line break), and a column with non-finite values --
+    a simulation whose inputs overflow must not leave a file of NaN behind."""
     cols = [np.asarray(time, dtype=float)] + [np.asarray(v, dtype=float) for v in values]
-    header = ["time"] + list(names)
+    header = ["time"] + [str(n) for n in names]
     for k, v in (extra or {}).items():
-        header.append(k)
+        header.append(str(k))
         cols.append(np.asarray(v, dtype=float))
     path = Path(path)
+    for name in header:
+        if any(c in name for c in ',"\r\n') or not name.isprintable():
+            raise InputError(f"{path}: column name {name[:80]!r} is not allowed in a CSV header "
+                             f"(no commas, quotes, line breaks or control characters)")
+    for name, col in zip(header, cols):
+        if not np.all(np.isfinite(col)):
+            raise InputError(f"{path}: column {name[:80]!r} has non-finite values (NaN or inf): the "
+                             f"simulation overflowed -- check the magnitudes of the inputs (SI units); "
+                             f"nothing was written")
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="",
                fmt="%.10e")
     return path

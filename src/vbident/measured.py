@@ -217,7 +217,8 @@ def _check_units(name: str, kind: str, rms: float, where: str) -> None:
     if lo <= rms <= hi:
         return
     rng = f"{_fmt(lo)} .. {_fmt(hi)} {unit}"
-    factor = lo / rms if rms < lo else rms / hi
+    with np.errstate(divide="ignore", over="ignore"):
+        factor = float(np.float64(lo) / rms) if rms < lo else float(np.float64(rms) / hi)   # rms may be 0 or 1e-200
     mistake = None
     if rms > hi:
         for desc, advice, to_si in _LIKELY_MISTAKES[kind]:
@@ -315,6 +316,9 @@ def read_measured_csv(path, names: Sequence[str], time: np.ndarray, *,
             if row and any(c.strip() for c in row):
                 header, header_line = row, reader.line_num
                 break
+        if header is None:                          # only separators and blank cells
+            raise DataFileError(f"{where}: has no header and no values (only commas and blanks); "
+                                f"expected a header 'time,<channel>,...' and at least 3 rows")
         cols = _parse_header(header, where)
         index = {c: i for i, c in enumerate(cols)}
         for n in names:
