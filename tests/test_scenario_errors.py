@@ -678,3 +678,21 @@ def test_files_that_are_not_scenarios_are_named_for_what_they_are(tmp_path, monk
     monkeypatch.setattr(scenario_module, "MAX_SCENARIO_BYTES", 100)
     with pytest.raises(ScenarioError, match="a scenario file may have at most 100"):
         load_scenario(big)
+
+
+@pytest.mark.parametrize("label", ["truck,1", 'a"b', "two\nlines", "x" * 101, "tab\there"])
+def test_a_vehicle_label_that_would_break_an_output_file_is_refused(tmp_path, label):
+    text = EXAMPLE.read_text().replace('model = "sdof"', f'model = "sdof"\nlabel = {json.dumps(label)}', 1)
+    path = tmp_path / "l.toml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match="is not a usable label"):
+        load_scenario(path)
+
+
+def test_a_sensor_name_with_a_control_character_is_refused(tmp_path):
+    text = EXAMPLE.read_text()
+    name = re.search(r'name = "([^"]+)"', text).group(1)
+    path = tmp_path / "n.toml"
+    path.write_text(text.replace(f'name = "{name}"', 'name = "mid\\u0007"', 1))
+    with pytest.raises(ScenarioError, match="is not a usable column name"):
+        load_scenario(path)

@@ -225,6 +225,15 @@ class VehicleSpec(BaseModel):
     acceleration: FiniteFloat = 0.0
     speed_profile: str | None = None
 
+    @field_validator("label")
+    @classmethod
+    def _usable_label(cls, v: str | None) -> str | None:
+        # a label reaches CSV headers (force_<label>.<wheel>), reports and plots
+        if v is not None and (len(v) > 100 or not v.isprintable() or any(ch in v for ch in ',"')):
+            raise ValueError(f"{v[:60]!r} is not a usable label (at most 100 printable characters, "
+                             "no commas or quotes: it names columns of the output files)")
+        return v
+
     @model_validator(mode="after")
     def _speed_or_profile(self):
         if (self.speed is None) == (self.speed_profile is None):
@@ -352,9 +361,10 @@ class SensorSpec(_Section):
     @field_validator("name")
     @classmethod
     def _column_name(cls, v: str) -> str:
-        if not v or v != v.strip() or any(ch in v for ch in ',"\n\r') or v == "time":
-            raise ValueError(f"{v!r} is not a usable column name (non-empty, no commas, quotes or "
-                             "surrounding spaces, not 'time')")
+        if (not v or v != v.strip() or any(ch in v for ch in ',"\n\r') or v == "time"
+                or len(v) > 100 or not v.isprintable()):
+            raise ValueError(f"{v[:60]!r} is not a usable column name (non-empty, at most 100 "
+                             "printable characters, no commas, quotes or surrounding spaces, not 'time')")
         return v
 
 
