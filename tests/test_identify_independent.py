@@ -229,3 +229,30 @@ def test_noisy_sdof_reported_std_matches_the_scatter(sdof_data):
     for i in (0, 1):                                         # mass, stiffness
         assert 0.5 <= ratio[i] <= 2.0 and bias[i] < 3.0, summary
     assert ratio[2] <= 2.0, summary                          # damping
+
+
+# ----------------------------------------------------------------------------- 5. the monitor's shortcuts
+@pytest.mark.parametrize("channel", ["displacement", "strain"])
+def test_noise_estimate_and_seeded_noise_stop_on_independent_data(sdof_data, channel):
+    """The monitor's cheaper identification (Settings.local_start and noise_target) on the
+    reference solver's records with 5 % noise: the noise objective estimated from the records'
+    third differences is within 10 % of the one the added noise gives, and a polish of a seed
+    10 % off (as a B-WIM seed is) with the search stopping at 1.05x the noise lands as close to
+    the truth as the full default search, in fewer simulations. Displacement and strain only:
+    the channels the monitor uses it on (an acceleration's third differences carry signal)."""
+    from vbident.identify.problem import IdentificationProblem
+    crossing, clean = sdof_data["paper_10_modes_class_b"]
+    k = CHANNELS.index(channel)
+    measured = add_noise(clean[[k]], 0.05, seed=3)
+    noise = measured - clean[[k]]
+    true_noise_objective = float(np.sum(noise * noise) / np.sum(measured * measured))
+    params = paper_parameters(SDOF, SDOF)
+    estimate = IdentificationProblem(crossing, params, [channel], measured).noise_objective()
+    assert abs(estimate / true_noise_objective - 1) < 0.10, (estimate, true_noise_objective)
+    seeded = [Parameter(0, n, 0.1 * v, 10.0 * v, initial=1.1 * v, true=v) for n, v in SDOF.items()]
+    fast = identify(crossing, seeded, [channel], measured, Settings(local_start=True, noise_target=1.05, restarts=2))
+    full = identify(crossing, params, [channel], measured, Settings())
+    assert fast.evaluations < full.evaluations / 5, (fast.evaluations, full.evaluations)
+    for a, b in zip(fast.parameters[:2], full.parameters[:2]):              # mass, stiffness
+        assert abs(a.value - b.value) <= 2.0 * b.std, (a.name, a.value, b.value, b.std)
+        assert abs(a.value / a.true - 1) <= 3.0 * a.relative_std + 1e-3, (a.name, a.value)
