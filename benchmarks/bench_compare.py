@@ -28,30 +28,16 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BEFORE = "367d2ea"
 
 MEASURE = r"""
-import json, sys, time
-import numpy as np
-sys.path.insert(0, sys.argv[3])                 # this tree's benchmarks: the cases of bench_kernel.py
-from bench_kernel import case
+import json, sys
+sys.path.insert(0, sys.argv[3])                 # this tree's benchmarks: bench_kernel's cases and timing
+from bench_kernel import case, timed
 from vbident import integrate
 name, repeat = sys.argv[1], int(sys.argv[2])
 crossing, names, values = case(name)
-kernel = integrate.exact_kernel
-spent = []
-def wrapped(*args):
-    t0 = time.perf_counter()
-    kernel(*args)
-    spent.append(time.perf_counter() - t0)
-integrate.exact_kernel = wrapped
-crossing.simulate(values, names=names, record_states=False)         # compile or load, warm
-best = (np.inf, np.inf)
-for _ in range(repeat):
-    spent.clear()
-    t0 = time.perf_counter()
-    crossing.simulate(values, names=names, record_states=False)
-    call = time.perf_counter() - t0
-    if call < best[0]:
-        best = (call, spent[0])
-print(json.dumps({"call": best[0], "kernel": best[1]}))
+default = integrate.PRECOMPUTE_PER_MEMBER
+timed(crossing, names, values, default)                                  # compile or load, warm
+call, kern = min(timed(crossing, names, values, default) for _ in range(repeat))
+print(json.dumps({"call": call, "kernel": kern}))
 """
 
 

@@ -93,7 +93,7 @@ def simulate(
     t0 = time.perf_counter()
     built = load_scenario(scenario)
     crossing = built.crossing()
-    _note_compile(crossing)
+    _note_compile(crossing.integrator)
     result = crossing.simulate()
     values = result.responses[0]
     if noise:
@@ -152,13 +152,13 @@ def modes(
     typer.echo(f"bridge ready in {elapsed:.2f} s")
 
 
-def _note_compile(crossing) -> None:
-    """Say so on stderr when this run will compile the simulation kernel (the first run after
-    an install; later runs load it from numba's cache)."""
+def _note_compile(integrator: str) -> None:
+    """Say so on stderr when this run will compile the ``integrator``'s simulation kernel (the
+    first run after an install; later runs load it from numba's cache)."""
     from vbident import integrate
 
-    if not integrate.kernel_cached(crossing.integrator):
-        typer.echo(f"compiling the {crossing.integrator} simulation kernel (once per installation, "
+    if not integrate.kernel_cached(integrator):
+        typer.echo(f"compiling the {integrator} simulation kernel (once per installation, "
                    "about 20 s; later runs load it from the cache)", err=True)
 
 
@@ -226,7 +226,7 @@ def _run_identification(built, measured_values, settings, console, posterior=Non
 
     from vbident.identify import identify
     crossing = built.crossing()
-    _note_compile(crossing)
+    _note_compile(crossing.integrator)
     spec = built.identification
     total = settings.stages * settings.generations
     with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(), TimeElapsedColumn(),
@@ -331,7 +331,7 @@ def calibrate(
 
     _check_out("-o/--output", output, ".npz")
     built = load_scenario(scenario)
-    _note_compile(built.crossing())
+    _note_compile(built.integration()["integrator"])    # no crossing built just for this
     console = Console(stderr=True)
     with console.status("calibrating") as status, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -397,8 +397,9 @@ def sensitivity(
 
     _check_out("-o/--output", output, ".png")
     built = load_scenario(scenario)
-    _note_compile(built.crossing())
-    result = run_sensitivity(built.crossing(), default_parameters(built), step=step)   # InputError: reported
+    crossing = built.crossing()
+    _note_compile(crossing.integrator)
+    result = run_sensitivity(crossing, default_parameters(built), step=step)   # InputError: reported
     typer.echo(result.table())
     _offscreen()
     plot_sensitivity(result, title=str(scenario.name), path=output)
@@ -500,7 +501,7 @@ def demo(
                   f"C = 500 N s/m) at 10 m/s along route R2 of the 12 m slab bridge (50 modes, "
                   f"good road), measured at station S5 with {100 * noise:g} % noise (seed {seed}).")
     truth = built.crossing()
-    _note_compile(truth)
+    _note_compile(truth.integrator)
     clean = truth.simulate()
     sel = [truth.sensors.index(next(s for s in truth.sensors if s.name == n)) for n in spec.sensors]
     measured = add_noise(clean.responses[0, sel], noise, seed)
