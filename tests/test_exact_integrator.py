@@ -184,7 +184,7 @@ def test_the_kernel_cache_is_seen_once_a_kernel_has_been_compiled(tmp_path):
     Crossing(BeamBridge(**YY, modes=4), [Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)], [Sensor("d", "displacement", 12.5)],
              dt=2e-3, duration=0.2).simulate()
     assert integrate.kernel_cached("exact") is True
-    index = integrate.exact_kernel._cache._cache_file._index_path
-    assert os.path.basename(index).startswith("integrate.exact_kernel-")
+    index = integrate.exact_version(0, 0)._cache._cache_file._index_path
+    assert os.path.basename(index).startswith("integrate._exact_kernel_with.locals.kernel-")
     with pytest.raises(KeyError):
         integrate.kernel_cached("euler")

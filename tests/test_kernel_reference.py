@@ -154,7 +154,7 @@ def test_exact_sdof_on_a_beam(calls, record_states):
     crossing, values, names = sdof_crossing("exact", modes=30)
     assert np.any(crossing.omega * crossing.dt > crossing.quasi_static_above)
     ours, ref, args = simulate_both(calls, crossing, values, names, record_states)
-    bridge, geometry, vehicles, _, _, control, products, _ = args
+    bridge, geometry, vehicles, _, _, control, products, *_ = args
     assert np.unique(geometry[5]).size == 2                                  # gidx: two geometries
     assert np.any(bridge[2][8] > 0) and np.any(bridge[2][8] == 0)            # both kinds of mode
     assert_agree(ours, ref)
@@ -203,6 +203,29 @@ def test_exact_with_precomputed_contact_products(calls, model, params):
     assert np.unique(args[1][5]).size == 1 and pre                           # one geometry: precomputed
     assert (E2.shape == (1, 1, 1, 1)) == (model == "sdof")                   # E2 only with dampers
     assert_agree(ours, ref)
+
+
+@pytest.mark.parametrize("model, params, sizes", [
+    ("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 800.0}, (1, 1)),
+    ("two_axle_3d", {"c_tyre_front": 2000.0}, (7, 4))])
+def test_exact_fixed_sizes_version_equals_the_general_one(calls, monkeypatch, model, params, sizes):
+    """The SDOF and the truck run a version of the exact kernel compiled with their sizes as
+    constants (``integrate.FIXED_SIZES``); with the set emptied they run the general version,
+    and the two agree to round-off (on a rough road, with dampers, entering mid-record)."""
+    bridge = BeamBridge(**YY, modes=20, damping_ratio=0.02, bottom_fibre=0.5)
+    car = Vehicle(model, params, speed=25.0, x0=-4.0, y=0.5 if model != "sdof" else 0.0)
+    sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 10.0), Sensor("e", "strain", 12.5)]
+    crossing = Crossing(bridge, [car], sensors, iso8608_road(256e-6, seed=3), dt=1e-3)
+    name = "mass" if model == "sdof" else "body_mass"
+    values = np.linspace(0.7, 1.3, 6)[:, None] * (params.get(name) or 17000.0)
+    fixed = crossing.simulate(values, names=[(0, name)])
+    assert calls.pop("exact_kernel")[7:9] == sizes
+    monkeypatch.setattr(integrate, "FIXED_SIZES", frozenset())
+    general = crossing.simulate(values, names=[(0, name)])
+    assert calls.pop("exact_kernel")[7:9] == (0, 0)
+    for a, b in [(fixed.responses, general.responses), (fixed.contact_forces, general.contact_forces),
+                 (fixed.vehicle_accelerations, general.vehicle_accelerations)]:
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()       # (the truck's roll is round-off)
 
 
 # ============================================================================ RK4

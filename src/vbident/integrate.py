@@ -288,7 +288,7 @@ def newmark_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs
                 for r in range(nv):
                     au += A[b, j, r] * us[r]
                     av += A[b, j, r] * vsv[r]
-                _wheel_sums(Nc[gi, k, j], dNc[gi, k, j], xs, vs, True, sums)
+                _wheel_sums(Nc, dNc, gi, k, j, xs, vs, True, sums)
                 f0[j] = _tyre_law(kt[b, j], ct[b, j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
             for j in range(nc):
                 for l in range(nc):
@@ -344,7 +344,7 @@ def _rk4_rhs(b, gi, k, omega, zeta, Nc, dNc, Vc, rc, rdc, Minv, C, K, g, pl, axd
         for r in range(nv):
             au += A[b, j, r] * u[r]
             av += A[b, j, r] * v[r]
-        _wheel_sums(Nc[gi, k, j], dNc[gi, k, j], xi, xd, True, sums)
+        _wheel_sums(Nc, dNc, gi, k, j, xi, xd, True, sums)
         f = _tyre_law(kt[b, j], ct[b, j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
         F[j] = f if f > 0.0 else 0.0                # Eq. 18: a wheel off the road carries nothing
     for i in range(m):
@@ -703,8 +703,341 @@ batch: every member rides the same kinematics); with fewer the arrays would cost
 than the sums save."""
 
 
-@njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
+FIXED_SIZES = frozenset({(1, 1), (7, 4)})
+"""(vehicle DOFs, wheels) of the crossings the exact kernel is compiled for with those sizes as
+constants: one SDOF, one two-axle 3D truck (the paper's vehicles, those identification runs most).
+With constant sizes the small loops over wheels and vehicle states unroll and vectorise: 1.2-1.3
+times faster (docs/performance.md), at the price of a compile (about 20 s, once per install) per
+pair. Other sizes run the one general version."""
+
+
+def fixed_sizes(nv: int, nc: int) -> tuple[int, int]:
+    """The ``nv_fixed, nc_fixed`` arguments of :func:`exact_kernel` for a crossing with ``nv``
+    vehicle DOFs and ``nc`` wheels in all: the sizes themselves when in :data:`FIXED_SIZES`,
+    else (0, 0) (the general version).
+
+    >>> fixed_sizes(1, 1), fixed_sizes(4, 2)
+    ((1, 1), (0, 0))
+    """
+    return (int(nv), int(nc)) if (nv, nc) in FIXED_SIZES else (0, 0)
+
+
+def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
+    """The exact kernel compiled with the vehicles' sizes as constants (closure variables are
+    constants to numba, and part of its cache key), or read from the arrays where 0."""
+
+    @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
+    def kernel(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
+        omega, zeta, cb = bridge
+        Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
+        Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
+        xi0, xid0, u0, v0, F0init = state0
+        Ps, is_acc = sensors
+        out_every, n_int, accelerating, record_states = control
+        pre, E1, E2, E3 = products
+        resp, forces, ustore, astore = outputs
+        if nv_fixed == 0:                               # the closure's constants, or the arrays' sizes
+            nv = g.shape[1]
+        else:
+            nv = nv_fixed
+        if nc_fixed == 0:
+            nc = kt.shape[1]
+        else:
+            nc = nc_fixed
+        B = gidx.shape[0]
+        m = omega.shape[0]
+        S = Ps.shape[0]
+        n2 = 2 * nv
+        a11 = cb[0].copy()
+        a12 = cb[1].copy()
+        a21 = cb[2].copy()
+        a22 = cb[3].copy()
+        b0 = cb[4].copy()
+        b1 = cb[5].copy()
+        d0e = cb[6] - cb[11]                            # d0 - e / h
+        d1 = cb[7].copy()
+        e = cb[8].copy()
+        B1 = cb[9].copy()
+        D1 = cb[10].copy()
+        eh = cb[11].copy()
+        tzo = 2.0 * zeta * omega
+        om2 = omega * omega
+        pw = 1.0 - e * om2                              # 0 on quasi-static modes, else 1
+        # sensor rows on the state (q, q', p): displacement and strain read xi = q + e p, accelerometers
+        # Eq. 8, 21 at the output time, xi'' = pw p - 2 zeta omega q' - omega^2 q (pw = 0 on the
+        # quasi-static modes, whose forced part has no acceleration)
+        Sq = np.empty((S, m))
+        Sqd = np.empty((S, m))
+        Sp = np.empty((S, m))
+        for s in range(S):
+            for i in range(m):
+                if is_acc[s]:
+                    Sq[s, i] = -om2[i] * Ps[s, i]
+                    Sqd[s, i] = -tzo[i] * Ps[s, i]
+                    Sp[s, i] = pw[i] * Ps[s, i]
+                else:
+                    Sq[s, i] = Ps[s, i]
+                    Sqd[s, i] = 0.0
+                    Sp[s, i] = e[i] * Ps[s, i]
+        # with one geometry for many members (pre), the sensors' p terms too: p = -N^T F, so
+        # Sp p = -sum_j F_j Y_j with Y_j = Sp N_j^T per geometry and output time, summed once here
+        n_out = resp.shape[2]                       # output times 0, out_every, 2 out_every, ...
+        Y = np.zeros((Nc.shape[0] if pre else 1, n_out if pre else 1, S, nc))
+        if pre:
+            for g_ in range(Nc.shape[0]):
+                for o_ in range(n_out):
+                    t_ = o_ * out_every
+                    for s in range(S):
+                        for j in range(nc):
+                            acc = 0.0
+                            for i in range(m):
+                                acc += Sp[s, i] * Nc[g_, t_, j, i]
+                            Y[g_, o_, s, j] = acc
+        for b in prange(B):
+            gi = gidx[b]
+            # this member's rows (views: no copy, and the inner loops index fewer dimensions)
+            Phib, G0b, G1b, Wb, PWb, Ggb = Phi[b], G0[b], G1[b], W[b], PW[b], Gg[b]
+            Zub, Zvb, Minvb, Cb, Kb, gb, plb = Zu[b], Zv[b], Minv[b], C[b], K[b], g[b], pl[b]
+            Ab, ktb, ctb = A[b], kt[b], ct[b]
+            damped_b = False                            # any tyre damper on this member
+            for j in range(nc):
+                if ctb[j] != 0.0:
+                    damped_b = True
+            kinks = np.zeros(n_int + 1, dtype=np.bool_)     # the steps where a wheel enters or leaves
+            for j in range(nc):
+                for w_ in range(2):
+                    if ev_step[gi, j, w_] >= 0:
+                        kinks[ev_step[gi, j, w_]] = True
+            q = xi0[b].copy()
+            qd = xid0[b].copy()
+            z = np.empty(n2)
+            zs = np.empty(n2)
+            for r in range(nv):
+                z[r] = u0[b, r]
+                z[nv + r] = v0[b, r]
+            p = np.empty(m)
+            pn = np.empty(m)
+            xs = np.empty(m)
+            vs = np.empty(m)
+            fn = np.empty(nv)
+            f1 = np.empty(nv)
+            f0 = np.empty(nc)
+            F = np.empty(nc)
+            H = np.empty((nc, nc))
+            work = np.empty((nc, nc))
+            piv = np.empty(nc)
+            active = np.ones(nc, dtype=np.bool_)
+            idx = np.empty(nc, dtype=np.int64)
+            tmp = np.empty(nv)
+            sums = np.zeros(3)
+            for j in range(nc):
+                F[j] = F0init[b, j]
+            # zs holds the vehicles' force-free state z* of the step before, z_n = z*_{n-1} + W F_n;
+            # before the first step z*_{-1} = z_0 - W F_0
+            for r in range(n2):
+                acc = z[r]
+                for j in range(nc):
+                    acc -= Wb[r, j] * F[j]
+                zs[r] = acc
+            for i in range(m):                          # p_0 = -N_0^T F_0
+                acc = 0.0
+                for j in range(nc):
+                    acc -= Nc[gi, 0, j, i] * F[j]
+                p[i] = acc
+            countdown = 0
+            o = 0
+            for n in range(n_int + 1):
+                if countdown == 0:
+                    countdown = out_every
+                    for s in range(S):
+                        acc = 0.0
+                        if pre:
+                            for j in range(nc):
+                                acc -= Y[gi, o, s, j] * F[j]
+                            if is_acc[s]:
+                                for i in range(m):
+                                    acc += Sq[s, i] * q[i] + Sqd[s, i] * qd[i]
+                            else:
+                                for i in range(m):
+                                    acc += Sq[s, i] * q[i]
+                        elif is_acc[s]:
+                            for i in range(m):
+                                acc += Sq[s, i] * q[i] + Sqd[s, i] * qd[i] + Sp[s, i] * p[i]
+                        else:
+                            for i in range(m):
+                                acc += Sq[s, i] * q[i] + Sp[s, i] * p[i]
+                        resp[b, s, o] = acc
+                    for j in range(nc):
+                        forces[b, j, o] = F[j]
+                    if record_states:
+                        for r in range(n2):                 # z_n = z*_{n-1} + W F_n
+                            acc = zs[r]
+                            for j in range(nc):
+                                acc += Wb[r, j] * F[j]
+                            z[r] = acc
+                        # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
+                        for r in range(nv):
+                            acc = gb[r] + plb[r] * axd[gi, n, r]
+                            for j in range(nc):
+                                acc += Ab[j, r] * F[j]
+                            for c in range(nv):
+                                acc -= Cb[r, c] * z[nv + c] + Kb[r, c] * z[c]
+                            tmp[r] = acc
+                        for r in range(nv):
+                            acc = 0.0
+                            for c in range(nv):
+                                acc += Minvb[r, c] * tmp[c]
+                            ustore[b, r, o] = z[r]
+                            astore[b, r, o] = acc
+                    o += 1
+                countdown -= 1
+                if n == n_int:
+                    break
+                k = n + 1
+                # ---- bridge, force-free part (computed at the end of the previous step, fused with
+                # its update): xi* = a11 q + a12 q' + b0 p_n, xi'* = a21 q + a22 q' + (d0 - e / h) p_n,
+                # and wheel 0's modal sums N xi*, N xi'*, N' xi* at t_{n+1}
+                if n == 0 or kinks[n]:
+                    if n == 0:
+                        for i in range(m):
+                            xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
+                            vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
+                    # a wheel entering or leaving the bridge inside this step (kink_corrections)
+                    for j in range(nc):
+                        for w_ in range(2):
+                            if ev_step[gi, j, w_] == n:
+                                for i in range(m):
+                                    xs[i] += ev_kx[gi, j, w_, i] * F[j]
+                                    vs[i] += ev_kv[gi, j, w_, i] * F[j]
+                    _wheel_sums(Nc, dNc, gi, k, 0, xs, vs, ctb[0] != 0.0, sums)
+                # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
+                #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})];
+                #      with z_n = z*_{n-1} + W F_n: z*_n = (G0 + G1) g + Phi z*_{n-1} + (Phi W + G0 A^T) F_n
+                for r in range(n2):
+                    acc = Ggb[r]
+                    for c in range(n2):
+                        acc += Phib[r, c] * zs[c]
+                    for j in range(nc):
+                        acc += PWb[r, j] * F[j]
+                    z[r] = acc
+                zs, z = z, zs
+                if accelerating:
+                    for r in range(nv):
+                        fn[r] = plb[r] * axd[gi, n, r]
+                        f1[r] = plb[r] * axd[gi, k, r]
+                    for r in range(n2):
+                        acc = 0.0
+                        for c in range(nv):
+                            acc += G0b[r, c] * fn[c] + G1b[r, c] * f1[c]
+                        zs[r] += acc
+                # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
+                for j in range(nc):
+                    au = 0.0
+                    av = 0.0
+                    for r in range(nv):
+                        au += Ab[j, r] * zs[r]
+                        av += Ab[j, r] * zs[nv + r]
+                    if j > 0:
+                        _wheel_sums(Nc, dNc, gi, k, j, xs, vs, ctb[j] != 0.0, sums)
+                    f0[j] = _tyre_law(ktb[j], ctb[j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
+                # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
+                # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
+                # the damper terms only where a tyre has a damper -- the paper's trucks have none)
+                if pre and not damped_b:
+                    for j in range(nc):
+                        kj = ktb[j]
+                        for l in range(nc):
+                            H[j, l] = kj * (Zub[j, l] + E1[gi, k, j, l])
+                        H[j, j] += 1.0
+                else:
+                    for j in range(nc):
+                        for l in range(j, nc):
+                            e1 = 0.0
+                            e2 = 0.0
+                            e3 = 0.0
+                            e4 = 0.0
+                            if pre:
+                                e1 = E1[gi, k, j, l]
+                                if ctb[j] != 0.0 or ctb[l] != 0.0:
+                                    e2 = E2[gi, k, j, l]
+                                    e3 = E3[gi, k, j, l]
+                                    e4 = E3[gi, k, l, j]
+                            elif ctb[j] != 0.0 or ctb[l] != 0.0:
+                                for i in range(m):
+                                    nj = Nc[gi, k, j, i]
+                                    nl = Nc[gi, k, l, i]
+                                    e1 += nj * B1[i] * nl
+                                    e2 += nj * D1[i] * nl
+                                    e3 += dNc[gi, k, j, i] * B1[i] * nl
+                                    e4 += dNc[gi, k, l, i] * B1[i] * nj
+                            else:
+                                for i in range(m):
+                                    e1 += Nc[gi, k, j, i] * B1[i] * Nc[gi, k, l, i]
+                            H[j, l] = (ktb[j] * (Zub[j, l] + e1)
+                                       + ctb[j] * (Zvb[j, l] + e2 + Vc[gi, k, j] * e3))
+                            if l != j:
+                                H[l, j] = (ktb[l] * (Zub[l, j] + e1)
+                                           + ctb[l] * (Zvb[l, j] + e2 + Vc[gi, k, l] * e4))
+                        H[j, j] += 1.0
+                if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
+                    F[0] = max(f0[0] / H[0, 0], 0.0)
+                elif not _all_in_contact(H, f0, F, work, piv):
+                    _contact_forces_outlined(H, f0, active, F, work, piv, idx)
+                # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
+                # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
+                # (the other wheels' forces first, wheel by wheel over contiguous mode rows)
+                for i in range(m):
+                    pn[i] = 0.0
+                for j in range(1, nc):
+                    fj = F[j]
+                    if fj != 0.0:
+                        for i in range(m):
+                            pn[i] -= Nc[gi, k, j, i] * fj
+                f_ = F[0]
+                kn = k + 1 if k < n_int else k
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                if ctb[0] != 0.0:
+                    for i in range(m):
+                        pi = pn[i] - Nc[gi, k, 0, i] * f_
+                        qi = xs[i] + b1[i] * pi
+                        qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
+                        q[i] = qi
+                        qd[i] = qdi
+                        p[i] = pi
+                        x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
+                        v_ = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
+                        xs[i] = x_
+                        vs[i] = v_
+                        nn = Nc[gi, kn, 0, i]
+                        s0 += nn * x_
+                        s1 += nn * v_
+                        s2 += dNc[gi, kn, 0, i] * x_
+                else:
+                    for i in range(m):
+                        pi = pn[i] - Nc[gi, k, 0, i] * f_
+                        qi = xs[i] + b1[i] * pi
+                        qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
+                        q[i] = qi
+                        qd[i] = qdi
+                        p[i] = pi
+                        x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
+                        xs[i] = x_
+                        vs[i] = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
+                        s0 += Nc[gi, kn, 0, i] * x_
+                sums[0] = s0
+                sums[1] = s1
+                sums[2] = s2
+
+    return kernel
+
+
+_EXACT_KERNELS: dict = {}
+
+
+def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products, nv_fixed, nc_fixed,
+                 outputs):
     """Exact modal and vehicle propagation with first-order-hold contact forces (see
     :func:`modal_foh_coefficients`, :func:`vehicle_foh_matrices` and docs/model.md).
 
@@ -731,6 +1064,9 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
         sensors  = (Ps, is_acc)
         control  = (out_every, n_int, accelerating, record_states)
         products = (pre, E1, E2, E3)
+        nv_fixed, nc_fixed: the vehicles' DOFs and wheels (a version of the kernel is compiled
+                   for each pair, with them as constants; see :func:`fixed_sizes`), or 0, 0:
+                   read from the arrays (one version for every size)
         outputs  = (resp, forces, ustore, astore)
 
     Shapes: omega, zeta (m,); cb (12, m) from :func:`modal_foh_coefficients`; Nc, dNc
@@ -745,282 +1081,37 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
     of once per batch member; without (many distinct geometries) they are summed here.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
-    omega, zeta, cb = bridge
-    Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
-    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
-    xi0, xid0, u0, v0, F0init = state0
-    Ps, is_acc = sensors
-    out_every, n_int, accelerating, record_states = control
-    pre, E1, E2, E3 = products
-    resp, forces, ustore, astore = outputs
-    B = gidx.shape[0]
-    m = omega.shape[0]
-    nc = kt.shape[1]
-    nv = g.shape[1]
-    S = Ps.shape[0]
-    n2 = 2 * nv
-    a11 = cb[0].copy()
-    a12 = cb[1].copy()
-    a21 = cb[2].copy()
-    a22 = cb[3].copy()
-    b0 = cb[4].copy()
-    b1 = cb[5].copy()
-    d0e = cb[6] - cb[11]                            # d0 - e / h
-    d1 = cb[7].copy()
-    e = cb[8].copy()
-    B1 = cb[9].copy()
-    D1 = cb[10].copy()
-    eh = cb[11].copy()
-    tzo = 2.0 * zeta * omega
-    om2 = omega * omega
-    pw = 1.0 - e * om2                              # 0 on quasi-static modes, else 1
-    # sensor rows on the state (q, q', p): displacement and strain read xi = q + e p, accelerometers
-    # Eq. 8, 21 at the output time, xi'' = pw p - 2 zeta omega q' - omega^2 q (pw = 0 on the
-    # quasi-static modes, whose forced part has no acceleration)
-    Sq = np.empty((S, m))
-    Sqd = np.empty((S, m))
-    Sp = np.empty((S, m))
-    for s in range(S):
-        for i in range(m):
-            if is_acc[s]:
-                Sq[s, i] = -om2[i] * Ps[s, i]
-                Sqd[s, i] = -tzo[i] * Ps[s, i]
-                Sp[s, i] = pw[i] * Ps[s, i]
-            else:
-                Sq[s, i] = Ps[s, i]
-                Sqd[s, i] = 0.0
-                Sp[s, i] = e[i] * Ps[s, i]
-    for b in prange(B):
-        gi = gidx[b]
-        # this member's rows (views: no copy, and the inner loops index fewer dimensions)
-        Phib, G0b, G1b, Wb, PWb, Ggb = Phi[b], G0[b], G1[b], W[b], PW[b], Gg[b]
-        Zub, Zvb, Minvb, Cb, Kb, gb, plb = Zu[b], Zv[b], Minv[b], C[b], K[b], g[b], pl[b]
-        Ab, ktb, ctb = A[b], kt[b], ct[b]
-        damped_b = False                            # any tyre damper on this member
-        for j in range(nc):
-            if ctb[j] != 0.0:
-                damped_b = True
-        kinks = np.zeros(n_int + 1, dtype=np.bool_)     # the steps where a wheel enters or leaves
-        for j in range(nc):
-            for w_ in range(2):
-                if ev_step[gi, j, w_] >= 0:
-                    kinks[ev_step[gi, j, w_]] = True
-        q = xi0[b].copy()
-        qd = xid0[b].copy()
-        z = np.empty(n2)
-        zs = np.empty(n2)
-        for r in range(nv):
-            z[r] = u0[b, r]
-            z[nv + r] = v0[b, r]
-        p = np.empty(m)
-        pn = np.empty(m)
-        xs = np.empty(m)
-        vs = np.empty(m)
-        fn = np.empty(nv)
-        f1 = np.empty(nv)
-        f0 = np.empty(nc)
-        F = np.empty(nc)
-        H = np.empty((nc, nc))
-        work = np.empty((nc, nc))
-        piv = np.empty(nc)
-        active = np.ones(nc, dtype=np.bool_)
-        idx = np.empty(nc, dtype=np.int64)
-        tmp = np.empty(nv)
-        sums = np.zeros(3)
-        for j in range(nc):
-            F[j] = F0init[b, j]
-        # zs holds the vehicles' force-free state z* of the step before, z_n = z*_{n-1} + W F_n;
-        # before the first step z*_{-1} = z_0 - W F_0
-        for r in range(n2):
-            acc = z[r]
-            for j in range(nc):
-                acc -= Wb[r, j] * F[j]
-            zs[r] = acc
-        for i in range(m):                          # p_0 = -N_0^T F_0
-            acc = 0.0
-            for j in range(nc):
-                acc -= Nc[gi, 0, j, i] * F[j]
-            p[i] = acc
-        countdown = 0
-        o = 0
-        for n in range(n_int + 1):
-            if countdown == 0:
-                countdown = out_every
-                for s in range(S):
-                    acc = 0.0
-                    if is_acc[s]:
-                        for i in range(m):
-                            acc += Sq[s, i] * q[i] + Sqd[s, i] * qd[i] + Sp[s, i] * p[i]
-                    else:
-                        for i in range(m):
-                            acc += Sq[s, i] * q[i] + Sp[s, i] * p[i]
-                    resp[b, s, o] = acc
-                for j in range(nc):
-                    forces[b, j, o] = F[j]
-                if record_states:
-                    for r in range(n2):                 # z_n = z*_{n-1} + W F_n
-                        acc = zs[r]
-                        for j in range(nc):
-                            acc += Wb[r, j] * F[j]
-                        z[r] = acc
-                    # Eq. 3, 22: M u'' = g + pl a_x + A^T F - C u' - K u
-                    for r in range(nv):
-                        acc = gb[r] + plb[r] * axd[gi, n, r]
-                        for j in range(nc):
-                            acc += Ab[j, r] * F[j]
-                        for c in range(nv):
-                            acc -= Cb[r, c] * z[nv + c] + Kb[r, c] * z[c]
-                        tmp[r] = acc
-                    for r in range(nv):
-                        acc = 0.0
-                        for c in range(nv):
-                            acc += Minvb[r, c] * tmp[c]
-                        ustore[b, r, o] = z[r]
-                        astore[b, r, o] = acc
-                o += 1
-            countdown -= 1
-            if n == n_int:
-                break
-            k = n + 1
-            # ---- bridge, force-free part (computed at the end of the previous step, fused with
-            # its update): xi* = a11 q + a12 q' + b0 p_n, xi'* = a21 q + a22 q' + (d0 - e / h) p_n,
-            # and wheel 0's modal sums N xi*, N xi'*, N' xi* at t_{n+1}
-            Nk, dNk, Vk, rk, rdk = Nc[gi, k], dNc[gi, k], Vc[gi, k], rc[gi, k], rdc[gi, k]
-            if n == 0 or kinks[n]:
-                if n == 0:
-                    for i in range(m):
-                        xs[i] = a11[i] * q[i] + a12[i] * qd[i] + b0[i] * p[i]
-                        vs[i] = a21[i] * q[i] + a22[i] * qd[i] + d0e[i] * p[i]
-                # a wheel entering or leaving the bridge inside this step (kink_corrections)
-                for j in range(nc):
-                    for w_ in range(2):
-                        if ev_step[gi, j, w_] == n:
-                            for i in range(m):
-                                xs[i] += ev_kx[gi, j, w_, i] * F[j]
-                                vs[i] += ev_kv[gi, j, w_, i] * F[j]
-                _wheel_sums(Nk[0], dNk[0], xs, vs, ctb[0] != 0.0, sums)
-            # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
-            #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})];
-            #      with z_n = z*_{n-1} + W F_n: z*_n = (G0 + G1) g + Phi z*_{n-1} + (Phi W + G0 A^T) F_n
-            for r in range(n2):
-                acc = Ggb[r]
-                for c in range(n2):
-                    acc += Phib[r, c] * zs[c]
-                for j in range(nc):
-                    acc += PWb[r, j] * F[j]
-                z[r] = acc
-            zs, z = z, zs
-            if accelerating:
-                for r in range(nv):
-                    fn[r] = plb[r] * axd[gi, n, r]
-                    f1[r] = plb[r] * axd[gi, k, r]
-                for r in range(n2):
-                    acc = 0.0
-                    for c in range(nv):
-                        acc += G0b[r, c] * fn[c] + G1b[r, c] * f1[c]
-                    zs[r] += acc
-            # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
-            for j in range(nc):
-                au = 0.0
-                av = 0.0
-                for r in range(nv):
-                    au += Ab[j, r] * zs[r]
-                    av += Ab[j, r] * zs[nv + r]
-                if j > 0:
-                    _wheel_sums(Nk[j], dNk[j], xs, vs, ctb[j] != 0.0, sums)
-                f0[j] = _tyre_law(ktb[j], ctb[j], au, av, sums, Vk[j], rk[j], rdk[j])
-            # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
-            # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
-            # the damper terms only where a tyre has a damper -- the paper's trucks have none)
-            if pre and not damped_b:
-                E1k = E1[gi, k]
-                for j in range(nc):
-                    kj = ktb[j]
-                    for l in range(nc):
-                        H[j, l] = kj * (Zub[j, l] + E1k[j, l])
-                    H[j, j] += 1.0
-            else:
-                for j in range(nc):
-                    for l in range(j, nc):
-                        e1 = 0.0
-                        e2 = 0.0
-                        e3 = 0.0
-                        e4 = 0.0
-                        if pre:
-                            e1 = E1[gi, k, j, l]
-                            if ctb[j] != 0.0 or ctb[l] != 0.0:
-                                e2 = E2[gi, k, j, l]
-                                e3 = E3[gi, k, j, l]
-                                e4 = E3[gi, k, l, j]
-                        elif ctb[j] != 0.0 or ctb[l] != 0.0:
-                            for i in range(m):
-                                nj = Nk[j, i]
-                                nl = Nk[l, i]
-                                e1 += nj * B1[i] * nl
-                                e2 += nj * D1[i] * nl
-                                e3 += dNk[j, i] * B1[i] * nl
-                                e4 += dNk[l, i] * B1[i] * nj
-                        else:
-                            for i in range(m):
-                                e1 += Nk[j, i] * B1[i] * Nk[l, i]
-                        H[j, l] = (ktb[j] * (Zub[j, l] + e1)
-                                   + ctb[j] * (Zvb[j, l] + e2 + Vk[j] * e3))
-                        if l != j:
-                            H[l, j] = (ktb[l] * (Zub[l, j] + e1)
-                                       + ctb[l] * (Zvb[l, j] + e2 + Vk[l] * e4))
-                    H[j, j] += 1.0
-            if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
-                F[0] = max(f0[0] / H[0, 0], 0.0)
-            elif not _all_in_contact(H, f0, F, work, piv):
-                _contact_forces_outlined(H, f0, active, F, work, piv, idx)
-            # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
-            # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
-            # (the other wheels' forces first, wheel by wheel over contiguous mode rows)
-            for i in range(m):
-                pn[i] = 0.0
-            for j in range(1, nc):
-                fj = F[j]
-                if fj != 0.0:
-                    for i in range(m):
-                        pn[i] -= Nk[j, i] * fj
-            f_ = F[0]
-            kn = k + 1 if k < n_int else k
-            Nn = Nc[gi, kn, 0]
-            dNn = dNc[gi, kn, 0]
-            s0 = 0.0
-            s1 = 0.0
-            s2 = 0.0
-            if ctb[0] != 0.0:
-                for i in range(m):
-                    pi = pn[i] - Nk[0, i] * f_
-                    qi = xs[i] + b1[i] * pi
-                    qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
-                    q[i] = qi
-                    qd[i] = qdi
-                    p[i] = pi
-                    x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
-                    v_ = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
-                    xs[i] = x_
-                    vs[i] = v_
-                    nn = Nn[i]
-                    s0 += nn * x_
-                    s1 += nn * v_
-                    s2 += dNn[i] * x_
-            else:
-                for i in range(m):
-                    pi = pn[i] - Nk[0, i] * f_
-                    qi = xs[i] + b1[i] * pi
-                    qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
-                    q[i] = qi
-                    qd[i] = qdi
-                    p[i] = pi
-                    x_ = a11[i] * qi + a12[i] * qdi + b0[i] * pi
-                    xs[i] = x_
-                    vs[i] = a21[i] * qi + a22[i] * qdi + d0e[i] * pi
-                    s0 += Nn[i] * x_
-            sums[0] = s0
-            sums[1] = s1
-            sums[2] = s2
+    exact_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control, products, outputs)
+
+
+def exact_version(nv_fixed: int, nc_fixed: int):
+    """The compiled exact kernel for these sizes (0, 0: the general one), made on first use
+    (making it is cheap; numba compiles or loads it from its cache at its first call)."""
+    key = (int(nv_fixed), int(nc_fixed))
+    if key not in _EXACT_KERNELS:
+        _EXACT_KERNELS[key] = _exact_kernel_with(*key)
+    return _EXACT_KERNELS[key]
+
+
+@njit(cache=True, inline="always")
+def _wheel_sums(Nc, dNc, gi, k, j, xs, vs, damped, sums):
+    """Wheel j's modal sums from its shape and slope rows at step k of geometry gi:
+    sums = (N xi*, N xi'*, N' xi*) (the last two only for a tyre with a damper, else 0).
+    Indexed in place, not through row views: a view costs the hot loop a reference count."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    if damped:
+        for i in range(xs.shape[0]):
+            s0 += Nc[gi, k, j, i] * xs[i]
+            s1 += Nc[gi, k, j, i] * vs[i]
+            s2 += dNc[gi, k, j, i] * xs[i]
+    else:
+        for i in range(xs.shape[0]):
+            s0 += Nc[gi, k, j, i] * xs[i]
+    sums[0] = s0
+    sums[1] = s1
+    sums[2] = s2
 
 
 @njit(cache=True, inline="always")
@@ -1034,32 +1125,16 @@ def _tyre_law(k, c, au, av, sums, V, r, rd):
     return -k * (au - sums[0] - r) - c * (av - sums[1] - V * sums[2] - rd)
 
 
-@njit(cache=True, inline="always")
-def _wheel_sums(N, dN, xs, vs, damped, sums):
-    """A wheel's modal sums from its shape row N and slope row dN at a step:
-    sums = (N xi*, N xi'*, N' xi*) (the last two only for a tyre with a damper, else 0)."""
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    if damped:
-        for i in range(xs.shape[0]):
-            s0 += N[i] * xs[i]
-            s1 += N[i] * vs[i]
-            s2 += dN[i] * xs[i]
-    else:
-        for i in range(xs.shape[0]):
-            s0 += N[i] * xs[i]
-    sums[0] = s0
-    sums[1] = s1
-    sums[2] = s2
-
-
 def kernel_cached(integrator: str) -> bool:
     """Whether an integrator's compiled kernel is in numba's on-disk cache (its index file
     exists), so that the first call of a process loads it in well under a second instead of
     compiling it (15-20 s on the 2-core development machine for ``exact``; docs/performance.md).
-    A heuristic for a notice: an index written on another CPU or numba version also counts."""
-    kernel = {"exact": exact_kernel, "newmark": newmark_kernel, "rk4": rk4_kernel}[integrator]
+    A heuristic for a notice: an index written on another CPU or numba version also counts, and
+    the exact kernel's index stands for all its versions (:func:`fixed_sizes`)."""
+    if integrator == "exact":                       # one index for all its versions (fixed_sizes)
+        kernel = exact_version(0, 0)
+    else:
+        kernel = {"newmark": newmark_kernel, "rk4": rk4_kernel}[integrator]
     try:
         return os.path.exists(kernel._cache._cache_file._index_path)
     except AttributeError:                          # numba internals changed: no notice

@@ -240,11 +240,13 @@ def rk4_reference(bridge, geometry, vehicles, state0, sensors, control, outputs)
 
 
 # ============================================================================ exact (first-order hold)
-def exact_reference(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
+def exact_reference(bridge, geometry, vehicles, state0, sensors, control, products, nv_fixed, nc_fixed,
+                    outputs):
     """Exact modal and vehicle propagation under first-order-hold forces; same arguments and
     outputs as :func:`vbident.integrate.exact_kernel` (whose shortcuts ``PW = Phi W + G0 A^T``,
     ``Gg = (G0 + G1) g``, ``accelerating`` and the precomputed contact products ``pre, E1, E2,
-    E3`` this reference does not use: it sums them itself). Fills the outputs
+    E3`` this reference does not use: it sums them itself; nor ``nv_fixed, nc_fixed``, the
+    kernel's compile-time sizes). Fills the outputs
     in place.
 
     Over a step the modal force p = -N^T F and the vehicle load f = g + p_x a_x + A^T F are

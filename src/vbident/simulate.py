@@ -370,6 +370,7 @@ class Crossing:
                 (self.Ps, self.is_acc),
                 (substeps, n_int, accelerating, record_states),
                 (pre, E1, E2, E3),
+                *integrate.fixed_sizes(nv, veh.k.shape[1]),
                 (resp, forces, ust, ast))
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
