@@ -6,7 +6,9 @@ The paper's cases on the 12 m slab (50 modes, E as printed), good road, station 
 * SDOF (M, K, C) from the S5 displacement, acceleration and strain;
 * the full-scale two-axle truck, the ten parameters of Table 8, from the S5 acceleration: DE
   60 x 60 x 3 stages, one start; and DE 20 x 10 x 3 with up to six starts, stopping at J <= 1e-20
-  (on 2026-12-15 every seed 1-4 reached the optimum with 930-2,160 simulations instead of 11,076).
+  (on 2026-12-15 seeds 1, 2, 4 reached the optimum with 930-2,160 simulations instead of 11,076;
+  seed 3 stopped in a wrong basin at J = 0.06 that two starts had found; since two starts
+  agreeing above a target no longer stop the run, its third start reaches J ~ 1e-24).
 
     python benchmarks/bench_identify.py [--quick]
 """

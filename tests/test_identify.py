@@ -136,6 +136,31 @@ def test_restarts_keep_the_best_start_and_stop_when_it_is_found_twice(slab, monk
         Settings(restarts=0)
 
 
+def test_two_starts_agreeing_above_a_target_do_not_end_the_restarts(slab, monkeypatch):
+    """With a target, a basin found twice above it is a local minimum found twice: scripted
+    objectives 0.5, 0.1, 0.1, 1e-6 with target 1e-5 run four starts and keep the fourth (without
+    a target the same script stops at the third, the best found twice)."""
+    import vbident.identify as ident
+    cr = sdof_crossing(slab)
+    measured = cr.simulate().responses[0, [0]]
+    script = {1: (0.2, 0.5), 1 + 7919: (0.4, 0.1), 1 + 2 * 7919: (0.41, 0.1), 1 + 3 * 7919: (0.6, 1e-6),
+              1 + 4 * 7919: (0.7, 0.3)}
+    seen = []
+
+    def fake_search(problem, settings, z0, trace, progress=None):
+        seen.append(settings.seed)
+        z, f = script[settings.seed]
+        return np.full(z0.size, z), f
+
+    monkeypatch.setattr(ident, "global_search", fake_search)
+    res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(polish=False, restarts=6, target=1e-5))
+    assert res.starts == (0.5, 0.1, 0.1, 1e-6) and res.objective == 1e-6
+    assert res.parameters[0].value == pytest.approx(paper_parameters(0, SDOF)[0].to_value(0.6))
+    seen.clear()
+    res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(polish=False, restarts=6))
+    assert res.starts == (0.5, 0.1, 0.1) and len(seen) == 3
+
+
 def test_restarts_on_a_real_problem_agree_and_are_reproducible(slab):
     cr = sdof_crossing(slab)
     measured = add_noise(cr.simulate().responses[0, [0]], 0.02, seed=5)

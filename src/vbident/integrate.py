@@ -986,8 +986,9 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                 # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
                 # fused with the next step's force-free part and wheel 0's sums at t_{n+2}
                 # (the other wheels' forces first, wheel by wheel over contiguous mode rows)
-                for i in range(m):
-                    pn[i] = 0.0
+                if nc > 1:                                  # (one wheel: no other forces)
+                    for i in range(m):
+                        pn[i] = 0.0
                 for j in range(1, nc):
                     fj = F[j]
                     if fj != 0.0:
@@ -1000,7 +1001,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                 s2 = 0.0
                 if ctb[0] != 0.0:
                     for i in range(m):
-                        pi = pn[i] - Nc[gi, k, 0, i] * f_
+                        pi = (pn[i] if nc > 1 else 0.0) - Nc[gi, k, 0, i] * f_
                         qi = xs[i] + b1[i] * pi
                         qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
                         q[i] = qi
@@ -1016,7 +1017,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                         s2 += dNc[gi, kn, 0, i] * x_
                 else:
                     for i in range(m):
-                        pi = pn[i] - Nc[gi, k, 0, i] * f_
+                        pi = (pn[i] if nc > 1 else 0.0) - Nc[gi, k, 0, i] * f_
                         qi = xs[i] + b1[i] * pi
                         qdi = vs[i] + eh[i] * p[i] + d1[i] * pi
                         q[i] = qi

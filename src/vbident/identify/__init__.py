@@ -263,9 +263,14 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
         optima.append((np.asarray(zr, dtype=float), float(fr)))
         if fr < f:
             z, f = zr, fr
+        if f <= target:                                  # the fit is as good as asked for
+            break
+        # the best basin found twice ends the starts only when no target says what the optimum
+        # reaches: above a known target it is a local minimum that two starts fell into (the
+        # paper's truck, seed 3, docs/identification.md)
         agree = sum(1 for x in starts if x - f <= settings.restart_tolerance * max(f, 1e-300))
-        if agree >= 2 or f <= target:                    # the best basin was found twice, or the
-            break                                        # fit is as good as asked for
+        if agree >= 2 and target <= 0:
+            break
     values = problem.values_of(z)[0]
     std, corr, cov = _uncertainty(problem, z)
     eq27 = problem.eq27(values[None, :])

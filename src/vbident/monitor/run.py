@@ -148,7 +148,8 @@ def event_settings(settings, *, seeded: bool, static: bool, given=frozenset()):
     ``seeded`` (every vehicle has a B-WIM seed) ``local_start``, with ``static`` (only
     displacement and strain channels, no continuation) ``noise_target = NOISE_TARGET``, each
     unless the scenario sets that key itself (``given``: the keys its ``[identify]`` table
-    sets). The further starts (``restarts``) search globally until two agree, as before."""
+    sets). The further starts (``restarts``) search globally until one reaches the noise target
+    (two starts agreeing above it do not end them: docs/identification.md)."""
     from dataclasses import replace
     over = {}
     if seeded and LOCAL_START and settings.polish and "local_start" not in given:
