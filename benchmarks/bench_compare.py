@@ -1,7 +1,7 @@
 """Two revisions of vbident side by side in one run: simulator throughput (prints a table; not
 a test).
 
-    python benchmarks/bench_compare.py [REV_BEFORE] [REV_AFTER] [--repeat N]
+    python benchmarks/bench_compare.py [REV_BEFORE] [REV_AFTER] [--repeat N] [--threads 1,2] [--cases sdof,truck]
 
 REV_BEFORE defaults to the commit where issue 16's second session started (367d2ea), REV_AFTER
 to the working tree. Each revision's ``src`` is exported with ``git archive`` into a temporary
@@ -62,9 +62,16 @@ def measure(src: Path, case: str, threads: int, repeat: int) -> dict:
 
 def main() -> None:
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    repeat = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 3
-    if "--repeat" in sys.argv:
-        args = [a for a in args if a != str(repeat)]
+    def option(name, default):
+        if name not in sys.argv:
+            return default
+        value = sys.argv[sys.argv.index(name) + 1]
+        args.remove(value)
+        return value
+
+    repeat = int(option("--repeat", 3))
+    thread_counts = [int(t) for t in option("--threads", "1,2").split(",")]
+    cases = option("--cases", "sdof,truck,truck + tyre dampers").split(",")
     before = args[0] if args else DEFAULT_BEFORE
     after = args[1] if len(args) > 1 else None
     with tempfile.TemporaryDirectory() as tmp:
@@ -74,8 +81,8 @@ def main() -> None:
         print("| case | threads | before: sims/s (kernel ms / call ms) | after: sims/s (kernel ms / call ms) | "
               "after / before |")
         print("|---|---|---|---|---|")
-        for case in ("sdof", "truck", "truck + tyre dampers"):
-            for threads in (1, 2):
+        for case in cases:
+            for threads in thread_counts:
                 best = {}
                 for _ in range(2):                       # alternate the revisions
                     for k, src in srcs.items():

@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 GROUPS = [  # (label, [(file substring, function name or None for any), ...]); first match wins
-    ("exact kernel", [("integrate.py", "exact_kernel")]),
+    ("exact kernel", [("integrate.py", "exact_kernel"), ("integrate.py", "kernel")]),   # (its versions: kernel)
     ("vehicles' step matrices", [("integrate.py", "vehicle_foh_matrices"), ("_linalg.py", "inv")]),
     ("static equilibrium", [("interaction.py", "static_equilibrium"), ("_linalg.py", "solve")]),
     ("contact geometry, kink corrections, products", [("interaction.py", None), ("integrate.py", None),

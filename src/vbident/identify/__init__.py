@@ -265,11 +265,11 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
             z, f = zr, fr
         if f <= target:                                  # the fit is as good as asked for
             break
-        # the best basin found twice ends the starts only when no target says what the optimum
-        # reaches: above a known target it is a local minimum that two starts fell into (the
-        # paper's truck, seed 3, docs/identification.md)
+        # the best basin found twice ends the starts, unless a target says the optimum lies far
+        # below it: then it is a local minimum that two starts fell into (the paper's truck,
+        # seed 3, docs/identification.md)
         agree = sum(1 for x in starts if x - f <= settings.restart_tolerance * max(f, 1e-300))
-        if agree >= 2 and target <= 0:
+        if agree >= 2 and (target <= 0 or f <= AGREEMENT_NEAR_TARGET * target):
             break
     values = problem.values_of(z)[0]
     std, corr, cov = _uncertainty(problem, z)
@@ -289,6 +289,13 @@ def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], 
         ps = posterior if isinstance(posterior, PosteriorSettings) else PosteriorSettings(seed=settings.seed)
         result = attach_posterior(result, ps)
     return result
+
+
+AGREEMENT_NEAR_TARGET = 2.0
+"""With a target (``Settings.target`` or ``noise_target``), two starts agreeing on the best
+objective end the restarts only when it is within this factor of the target: a fit at the
+records' noise level that the estimate puts just above the target is confirmed by two starts
+(the monitor's events), a basin far above it is a local minimum found twice."""
 
 
 def _local_start(problem: IdentificationProblem, settings: Settings, z0: np.ndarray, trace: Trace):

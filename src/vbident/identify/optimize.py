@@ -10,11 +10,12 @@
   (benchmarks/bench_identify.py, docs/identification.md).
 * ``restarts`` -- the search plus polish repeated from fresh random populations (seeds
   ``seed``, ``seed + 7919``, ...), keeping the best: it stops when a start reaches ``target``
-  (or the ``noise_target``), after ``restarts`` starts, or -- only when neither target is set --
-  as soon as two starts agree on the best objective (relative difference <=
-  ``restart_tolerance``: the best basin was found twice). With a target, two starts agreeing
-  above it found a local minimum twice (the paper's truck from acceleration, seed 3, ended so in
-  a wrong basin) and the starts go on. With restarts = 1 (default) a single start, as the paper.
+  (or the ``noise_target``), after ``restarts`` starts, or as soon as two starts agree on the
+  best objective (relative difference <= ``restart_tolerance``: the best basin was found twice)
+  -- with a target, only when that objective is within ``AGREEMENT_NEAR_TARGET`` (2) times it:
+  two starts agreeing far above a target found a local minimum twice (the paper's truck from
+  acceleration, seed 3, ended so in a wrong basin) and the starts go on. With restarts = 1
+  (default) a single start, as the paper.
 * ``local_start`` -- the first start is only the polish of the initial values, without a
   global search (for initial values from a good estimate: the monitor's B-WIM seed); the
   further starts (``restarts``) search globally as usual.
