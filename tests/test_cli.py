@@ -327,5 +327,7 @@ def test_a_simulation_that_overflows_writes_no_file_of_nan(tmp_path):
     scen.write_text(text)
     out = tmp_path / "h.csv"
     result = run("simulate", scen, "-o", out)
-    assert_input_error(result, "non-finite values", "nothing was written")
+    # refused when the scenario is built, before anything is simulated (the CSV writer's refusal
+    # of non-finite columns stays as a second line of defence: tests/test_measured.py)
+    assert_input_error(result, "bridge: the natural frequencies are not finite", "youngs_modulus")
     assert not out.exists()

@@ -13,7 +13,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from vbident import BeamBridge, Crossing, Sensor, Vehicle
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, simulate
+from vbident.errors import InputError
 from vbident.integrate import expm_batched, modal_foh_coefficients, vehicle_foh_matrices
 
 YY = dict(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0)
@@ -179,7 +180,6 @@ def test_the_kernel_cache_is_seen_once_a_kernel_has_been_compiled(tmp_path):
     """``kernel_cached`` (the CLI's compile notice) is True once a process has compiled and
     cached the kernel (numba writes its index next to the source), and tells the integrators
     apart."""
-    import vbident.integrate as integrate
 
     Crossing(BeamBridge(**YY, modes=4), [Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)], [Sensor("d", "displacement", 12.5)],
              dt=2e-3, duration=0.2).simulate()
@@ -188,3 +188,21 @@ def test_the_kernel_cache_is_seen_once_a_kernel_has_been_compiled(tmp_path):
     assert os.path.basename(index).startswith("integrate._exact_kernel_with.locals.kernel-")
     with pytest.raises(KeyError):
         integrate.kernel_cached("euler")
+
+
+@pytest.mark.parametrize("zeta", [0.02, 1.0, 10.0, 1e3, simulate.MAX_DAMPING_RATIO])
+def test_modal_step_coefficients_equal_van_loans_exponential_up_to_the_largest_damping(zeta):
+    """The exact step's eight coefficients against scipy's exponential of the augmented system
+    [x, x', p0, dp] (a load linear over the step), from light damping to MAX_DAMPING_RATIO."""
+    om, h = 30.0, 1e-3
+    cb = integrate.modal_foh_coefficients(np.array([om]), np.array([zeta]), h, np.inf)
+    E = expm(h * np.array([[0, 1, 0, 0], [-om**2, -2 * zeta * om, 1, 0], [0, 0, 0, 1 / h], [0, 0, 0, 0]]))
+    ref = [E[0, 0], E[0, 1], E[1, 0], E[1, 1], E[0, 2] - E[0, 3], E[0, 3], E[1, 2] - E[1, 3], E[1, 3]]
+    np.testing.assert_allclose(cb[:8, 0], ref, rtol=1e-10, atol=0)
+
+
+def test_a_damping_ratio_beyond_the_largest_is_refused():
+    bridge = BeamBridge(**YY, modes=3, damping_ratio=1e20)
+    car = Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)
+    with pytest.raises(InputError, match=r"damping ratio of mode 1 is 1e\+20; allowed: 0 to 1e\+06"):
+        Crossing(bridge, [car], [Sensor("d", "displacement", 12.5)], dt=1e-3)

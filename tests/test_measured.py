@@ -155,7 +155,7 @@ def test_missing_file(tmp_path):
     msg = _error(tmp_path / "nope.csv")
     assert "does not exist" in msg
     msg = _error(tmp_path)                     # a directory
-    assert "is not a file" in msg
+    assert "is a folder, not a file" in msg
 
 
 def test_not_utf8(tmp_path):

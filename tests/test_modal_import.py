@@ -125,7 +125,7 @@ def test_units_an_fe_model_solved_in_other_units_reads_as_the_si_one(tmp_path, l
     (1/sqrt(mass)); strain shapes with both."""
     x0, f0, s0, e0 = fe_beam(1.0, 1.0)
     x1, f1, s1, e1 = fe_beam(LENGTH_UNITS[length_unit], MASS_UNITS[mass_unit])
-    sign = np.sign(s0[4] * s1[4])                                     # eigenvector signs
+    sign = np.sign(np.sum(s0 * s1, axis=0))        # eigenvector signs, per mode (one node can be a zero)
     s1, e1 = s1 * sign, e1 * sign
     if (length_unit, mass_unit) != ("mm", "kg"):   # the file's numbers really differ from SI's
         assert not np.allclose(s1, s0, rtol=0.1) and not np.allclose(x1, x0, rtol=0.1)

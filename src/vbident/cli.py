@@ -1,13 +1,18 @@
 """The ``vbident`` command line: thin -- it parses, calls the library, prints.
 
 Bad input (a scenario, a data file, an option) prints one clear message to stderr and exits
-with code 2, never a traceback.
+with code 2, never a traceback; so does work over a budget (:mod:`vbident.budget`). Every file
+a command writes appears whole or not at all (:func:`_atomic`): Ctrl-C (exit 130) or SIGTERM
+(exit 143) leaves no partial output behind, and the FE build process ends with the command.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
+import os
+import signal
 import sys
 import time
 from importlib import resources
@@ -57,6 +62,21 @@ def _scenario_file(path: Path) -> Path:
     return path
 
 
+@contextlib.contextmanager
+def _atomic(path: Path):
+    """Yield a temporary name in ``path``'s folder (same suffix, so that writers that go by it
+    still work) and rename it onto ``path`` when the block ends normally; on any exception --
+    Ctrl-C and SIGTERM included -- the temporary file is removed and ``path`` is left as it was."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(OSError):
+            if tmp.exists():
+                tmp.unlink()
+
+
 def _input_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -101,12 +121,14 @@ def simulate(
     extra = None
     if wheel_forces:
         extra = {f"force_{label}": result.contact_forces[0, j] for j, label in enumerate(result.contact_labels)}
-    write_responses_csv(output, result.time, result.sensor_names, values, extra)
+    with _atomic(output) as tmp:
+        write_responses_csv(tmp, result.time, result.sensor_names, values, extra)
     if plot is not None:
         from vbident.plots import plot_responses
         _offscreen()
         channels = [(s.name, s.kind, values[i]) for i, s in enumerate(built.sensors)]
-        plot_responses(result.time, channels, title=str(scenario.name), path=plot)
+        with _atomic(plot) as tmp:
+            plot_responses(result.time, channels, title=str(scenario.name), path=tmp)
     elapsed = time.perf_counter() - t0
     typer.echo(f"wrote {output} ({len(result.time)} samples x {len(result.sensor_names)} sensors, "
                f"dt = {crossing.dt:g} s, {crossing.integrator}, {elapsed:.2f} s)")
@@ -142,12 +164,14 @@ def modes(
         table.add_row(str(k + 1), f"{f:.3f}", f"{z:.3f}", d)
     Console().print(table)
     if output is not None:
-        write_modal_npz(output, bridge)
+        with _atomic(output) as tmp:
+            write_modal_npz(tmp, bridge)
         typer.echo(f"wrote {output}")
     if plot is not None:
         from vbident.plots import plot_mode_shapes
         _offscreen()
-        plot_mode_shapes(bridge, desc, path=plot)
+        with _atomic(plot) as tmp:
+            plot_mode_shapes(bridge, desc, path=tmp)
         typer.echo(f"wrote {plot}")
     typer.echo(f"bridge ready in {elapsed:.2f} s")
 
@@ -278,6 +302,7 @@ def identify(
     settings = spec.settings(optimizer=optimizer, seed=seed)          # a ScenarioError names the file
     posterior_settings = spec.posterior_settings(enabled=posterior, seed=seed)
     crossing = built.crossing()
+    crossing.check_budget(settings.population, record_states=False)   # a generation's batch, before any work
     kinds = [next(s.kind for s in built.sensors if s.name == n) for n in spec.sensors]
     console = Console(stderr=True)
     with warnings.catch_warnings(record=True) as caught:
@@ -286,7 +311,8 @@ def identify(
     for w in caught:
         typer.echo(f"warning: {w.message}", err=True)
     crossing, result = _run_identification(built, data.values, settings, console, posterior_settings)
-    output.write_text(json.dumps(result.to_dict(), indent=2))
+    with _atomic(output) as tmp:
+        tmp.write_text(json.dumps(result.to_dict(), indent=2))
     _print_result(result, Console())
     typer.echo(f"wrote {output}")
     if plot is not None:
@@ -299,12 +325,14 @@ def identify(
                                 record_states=False)
         sel = [crossing.sensors.index(next(s for s in crossing.sensors if s.name == n)) for n in spec.sensors]
         channels = [(n, k, data.values[i], rec.responses[0, sel[i]]) for i, (n, k) in enumerate(zip(spec.sensors, kinds))]
-        plot_identification(crossing.time, channels, result.history.best, title=str(scenario.name), path=plot)
+        with _atomic(plot) as tmp:
+            plot_identification(crossing.time, channels, result.history.best, title=str(scenario.name), path=tmp)
         typer.echo(f"wrote {plot}")
         if result.posterior is not None:
             corner_path = plot.with_name(plot.stem + "_corner.png")
-            plot_corner(result.posterior, [p.true for p in result.parameters],
-                        title=f"{scenario.name}: posterior", path=corner_path)
+            with _atomic(corner_path) as tmp:
+                plot_corner(result.posterior, [p.true for p in result.parameters],
+                            title=f"{scenario.name}: posterior", path=tmp)
             typer.echo(f"wrote {corner_path}")
 
 
@@ -339,23 +367,27 @@ def calibrate(
     for w in caught:
         typer.echo(f"warning: {w.message}", err=True)
     result = cal.bridge
-    write_modal_npz(output, result.bridge if result is not None else as_modal(built.bridge))
+    with _atomic(output) as tmp:
+        write_modal_npz(tmp, result.bridge if result is not None else as_modal(built.bridge))
     written = [output]
     report = dict(result.to_dict() if result is not None else {"update": []}, sensor_gains=cal.gains())
     if cal.road is not None:
         road_csv = output.with_name(output.stem + "_road.csv")
-        cal.road.to_csv(road_csv)
+        with _atomic(road_csv) as tmp:
+            cal.road.to_csv(tmp)
         report["road"] = dict(cal.road.to_dict(), file=road_csv.name, rounds=cal.rounds)
         written.append(road_csv)
     if cal.influence is not None:
         il_csv = output.with_name(output.stem + "_influence.csv")
-        cal.influence.to_csv(il_csv)
+        with _atomic(il_csv) as tmp:
+            cal.influence.to_csv(tmp)
         report["influence_lines"] = {"file": il_csv.name, "sensors": list(cal.influence.sensors),
                                      "lanes": cal.influence.lanes.tolist(), "nodes": int(cal.influence.x.size),
                                      "smoothing": cal.influence.smoothing.tolist()}
         written.append(il_csv)
     json_path = output.with_suffix(".json")
-    json_path.write_text(json.dumps(report, indent=2))
+    with _atomic(json_path) as tmp:
+        tmp.write_text(json.dumps(report, indent=2))
     written.append(json_path)
     out = Console()
     if result is not None:
@@ -402,7 +434,8 @@ def sensitivity(
     result = run_sensitivity(crossing, default_parameters(built), step=step)   # InputError: reported
     typer.echo(result.table())
     _offscreen()
-    plot_sensitivity(result, title=str(scenario.name), path=output)
+    with _atomic(output) as tmp:
+        plot_sensitivity(result, title=str(scenario.name), path=tmp)
     typer.echo(f"wrote {output}")
 
 
@@ -452,7 +485,8 @@ def report(
         _fail(f"--pi0: must be between 0 and 1 (exclusive), got {pi0!r}")
     _check_out("-o/--output", output, ".html")
     _offscreen()
-    write_report(db, output, overweight, pi0)
+    with _atomic(output) as tmp:
+        write_report(db, tmp, overweight, pi0)
     typer.echo(f"wrote {output}")
 
 
@@ -510,8 +544,19 @@ def demo(
     console.print(f"demo done in {time.perf_counter() - t0:.1f} s")
 
 
+def _terminated(signum, frame) -> None:
+    """SIGTERM (e.g. a time limit) ends the command as Ctrl-C does: by an exception, so that
+    every ``finally`` runs -- partial outputs removed, the FE build process killed, the Dask
+    cluster closed -- and the exit code is 143 (128 + SIGTERM)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)     # a second SIGTERM ends at once
+    typer.echo("terminated", err=True)
+    raise SystemExit(128 + signal.SIGTERM)
+
+
 def main() -> None:
     """Console entry point."""
+    with contextlib.suppress(ValueError):             # not in the main thread: leave it alone
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         app()
     except KeyboardInterrupt:

@@ -56,7 +56,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vbident.errors import DataFileError
+from vbident.errors import DataFileError, shown, shown_path
 from vbident.sensors import SENSOR_KINDS
 
 __all__ = ["Measured", "MeasuredDataWarning", "read_measured_csv", "PLAUSIBLE_RMS",
@@ -125,22 +125,14 @@ def _check_kinds(names: tuple[str, ...], kinds) -> tuple[str, ...] | None:
     return kinds
 
 
+MAX_MEASURED_BYTES = 2_000_000_000
+"""A measured-responses file larger than this is refused before it is read."""
+
+
 def _read_text(path: Path, where: str) -> str:
-    if not path.exists():
-        raise DataFileError(f"measured responses file {str(path)!r} does not exist")
-    if not path.is_file():
-        raise DataFileError(f"measured responses file {str(path)!r} is not a file")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise DataFileError(f"{where}: cannot be read ({exc.strerror or exc})") from None
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise DataFileError(
-            f"{where}: is not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
-            f"offset {exc.start}); a CSV text file 'time,<channel>,...' is expected") from None
+    from vbident.errors import decoded_text, read_input_file
+    raw = read_input_file(path, "measured responses file", MAX_MEASURED_BYTES)
+    return decoded_text(raw, where, "a CSV text file 'time,<channel>,...'")
 
 
 def _is_number(s: str) -> bool:
@@ -155,7 +147,7 @@ def _parse_header(header: list[str], where: str) -> list[str]:
     cols = [h.strip() for h in header]
     if all(_is_number(c) for c in cols if c):
         raise DataFileError(
-            f"{where}: has no header: the first line is {','.join(cols)!r}; the first line must be "
+            f"{where}: has no header: the first line is {shown(','.join(cols))}; the first line must be "
             f"the header 'time,<channel>,...'")
     if not cols or cols[0] != "time":
         first = cols[0] if cols else ""
@@ -165,7 +157,7 @@ def _parse_header(header: list[str], where: str) -> list[str]:
         elif first.lower() == "time" or first.lower().startswith("time"):
             hint = " (the first column must be named exactly 'time', in s)"
         raise DataFileError(
-            f"{where}: the first column of the header must be 'time', got {first!r}{hint}; "
+            f"{where}: the first column of the header must be 'time', got {shown(first)}{hint}; "
             f"the header must be 'time,<channel>,...'")
     for i, c in enumerate(cols):
         if c == "":
@@ -175,39 +167,43 @@ def _parse_header(header: list[str], where: str) -> list[str]:
     for i, c in enumerate(cols):
         if c in seen:
             raise DataFileError(
-                f"{where}: column name {c!r} appears twice in the header (columns {seen[c] + 1} "
+                f"{where}: column name {shown(c)} appears twice in the header (columns {seen[c] + 1} "
                 f"and {i + 1}); column names must be unique")
         seen[c] = i
     return cols
 
 
 def _missing_channel(name: str, cols: list[str], where: str) -> DataFileError:
-    present = ", ".join(repr(c) for c in cols)
-    close = difflib.get_close_matches(name, cols[1:], n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return DataFileError(f"{where}: no column {name!r} (a sensor of the scenario); the columns "
+    present = ", ".join(shown(c, 40) for c in cols[:20]) + (f", ... ({len(cols)} columns)" if len(cols) > 20 else "")
+    close = difflib.get_close_matches(name, cols[1:], n=1) if len(name) <= 100 else []
+    hint = f"; did you mean {shown(close[0])}?" if close else ""
+    return DataFileError(f"{where}: no column {shown(name)} (a sensor of the scenario); the columns "
                          f"are {present}{hint}")
 
 
 def _to_float_column(cells: list[str], lines: list[int], col: str, where: str) -> np.ndarray:
+    values = np.empty(len(cells))
     try:
-        values = np.array(cells, dtype=float)
+        if any("_" in c for c in cells):
+            raise ValueError("an underscore")            # float() takes 1_000; a CSV number does not
+        values[:] = np.array(cells, dtype=float)
     except ValueError:
-        values = None
-    if values is None or any("_" in c for c in cells):
-        for cell, line in zip(cells, lines):
-            if "_" in cell or not _is_number(cell):
-                shown = repr(cell) if cell else "an empty cell"
+        for i, (cell, line) in enumerate(zip(cells, lines)):
+            try:
+                if "_" in cell:
+                    raise ValueError(cell)
+                values[i] = float(cell)
+            except (TypeError, ValueError):
+                what = shown(cell) if cell else "an empty cell"
                 raise DataFileError(
-                    f"{where}: line {line}, column {col!r}: {shown} is not a number; every "
-                    f"cell of 'time' and of the wanted channels must be a number")
-        raise AssertionError("unreachable")  # pragma: no cover
+                    f"{where}: line {line}, column {shown(col)}: {what} is not a number; every "
+                    f"cell of 'time' and of the wanted channels must be a number") from None
     bad = ~np.isfinite(values)
     if np.any(bad):
         i = int(np.argmax(bad))
         raise DataFileError(
-            f"{where}: line {lines[i]}, column {col!r}: value {cells[i]!r} is not finite; NaN and "
-            f"inf are not allowed in 'time' or in a wanted channel (fill or cut the gap)")
+            f"{where}: line {lines[i]}, column {shown(col)}: value {shown(cells[i])} is not finite; NaN and "
+            f"inf are not allowed in 'time' or in a wanted channel, nor values beyond 1.8e308 (fill or cut the gap)")
     return values
 
 
@@ -228,7 +224,7 @@ def _check_units(name: str, kind: str, rms: float, where: str) -> None:
     if factor <= UNIT_ERROR_FACTOR:
         maybe = f" (if the values are in {mistake[0]}: {mistake[1]})" if mistake else ""
         warnings.warn(
-            f"{where}: column {name!r} ({kind}) has RMS {_fmt(rms)}, outside the plausible range "
+            f"{where}: column {shown(name)} ({kind}) has RMS {_fmt(rms)}, outside the plausible range "
             f"{rng} for a road bridge under traffic; check that it is in {unit}{maybe}",
             MeasuredDataWarning, stacklevel=3)
         return
@@ -236,13 +232,13 @@ def _check_units(name: str, kind: str, rms: float, where: str) -> None:
         if mistake:
             desc, advice = mistake
             raise DataFileError(
-                f"{where}: column {name!r} ({kind}) has RMS {_fmt(rms)}, far above the "
+                f"{where}: column {shown(name)} ({kind}) has RMS {_fmt(rms)}, far above the "
                 f"plausible range {rng}: values look like {desc}: {advice}")
         raise DataFileError(
-            f"{where}: column {name!r} ({kind}) has RMS {_fmt(rms)}, far above the plausible "
+            f"{where}: column {shown(name)} ({kind}) has RMS {_fmt(rms)}, far above the plausible "
             f"range {rng}; the values must be in {unit} (check the units and the sensor kind)")
     raise DataFileError(
-        f"{where}: column {name!r} ({kind}) has RMS {_fmt(rms)}, far below the plausible range "
+        f"{where}: column {shown(name)} ({kind}) has RMS {_fmt(rms)}, far below the plausible range "
         f"{rng}; the values must be in {unit} (check the units, the sensor kind, and that the "
         f"channel is not just noise)")
 
@@ -251,7 +247,7 @@ def measured_time_span(path) -> tuple[float, float]:
     """First and last time (s) of a measured-responses CSV (the same checks of the file and its
     'time' column as :func:`read_measured_csv`)."""
     path = Path(path)
-    where = f"measured responses {str(path)!r}"
+    where = f"measured responses {shown_path(path)}"
     text = _read_text(path, where)
     reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)
     try:
@@ -301,7 +297,7 @@ def read_measured_csv(path, names: Sequence[str], time: np.ndarray, *,
     names = tuple(str(n) for n in names)
     t_sim = _check_time_base(time)
     kinds = _check_kinds(names, kinds)
-    where = f"measured responses {str(path)!r}"
+    where = f"measured responses {shown_path(path)}"
 
     text = _read_text(path, where)
     if not text.strip():
@@ -373,12 +369,17 @@ def read_measured_csv(path, names: Sequence[str], time: np.ndarray, *,
         col = data[n]
         if not np.any(col):
             raise DataFileError(
-                f"{where}: column {n!r} is zero in every row; a constant-zero channel carries no "
+                f"{where}: column {shown(n)} is zero in every row; a constant-zero channel carries no "
                 f"information and cannot be fitted (remove the sensor or fix the channel)")
-        values[s] = np.interp(t_sim, t_file, col)
+        with np.errstate(all="ignore"):
+            values[s] = np.interp(t_sim, t_file, col)
+        if not np.all(np.isfinite(values[s])):
+            raise DataFileError(
+                f"{where}: column {shown(n)} has values of up to {_fmt(float(np.max(np.abs(col))))}, too large to "
+                f"interpolate in floating point (a channel is in SI units: m, m/s^2 or m/m)")
         if not np.any(values[s]):
             raise DataFileError(
-                f"{where}: column {n!r} is zero over the simulated duration {_fmt(t_sim[0])} .. "
+                f"{where}: column {shown(n)} is zero over the simulated duration {_fmt(t_sim[0])} .. "
                 f"{_fmt(t_sim[-1])} s; a constant-zero channel cannot be fitted")
         if kinds is not None:
             rms = math.sqrt(float(np.mean(values[s] ** 2)))

@@ -70,7 +70,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from vbident.errors import DataFileError
+from vbident import budget
+from vbident.errors import DataFileError, InputError
 
 ISO_N0 = 0.1
 """ISO 8608 reference wave number (cycle/m)."""
@@ -169,9 +170,10 @@ class HarmonicRoad(Road):
         out = np.empty_like(flat)
         w = 2.0 * np.pi * self.wavenumbers
         a = self.amplitudes * scale
-        for s in range(0, flat.size, 4096):               # bounded memory
-            arg = np.outer(flat[s:s + 4096], w) + self.phases
-            out[s:s + 4096] = fn(arg) @ a
+        step = budget.road_block(w.size)                   # bounded memory, whatever the harmonics
+        for s in range(0, flat.size, step):
+            arg = np.outer(flat[s:s + step], w) + self.phases
+            out[s:s + step] = fn(arg) @ a
         return out.reshape(x.shape)
 
     def elevation(self, x) -> np.ndarray:
@@ -221,12 +223,19 @@ def iso8608_road(roughness: float, *, seed: int, n0: float = ISO_N0, n_min: floa
         raise ValueError(f"cut-offs must satisfy 0 < n_min < n_max, got {n_min!r}, {n_max!r}")
     if harmonics < 1:
         raise ValueError(f"harmonics must be >= 1, got {harmonics!r}")
-    gd_iso = roughness * (n0 / ISO_N0) ** 2           # the same road at n0 = 0.1 cycle/m
-    edges = np.linspace(n_min, n_max, harmonics + 1)
-    band = gd_iso * ISO_N0**2 * (1.0 / edges[:-1] - 1.0 / edges[1:])
+    budget.check_road_harmonics(harmonics)            # before its arrays are built
+    with np.errstate(all="ignore"):
+        gd_iso = float(np.float64(roughness) * (np.float64(n0) / ISO_N0) ** 2)   # the same road at n0 = 0.1 cycle/m
+        edges = np.linspace(n_min, n_max, harmonics + 1)
+        band = gd_iso * ISO_N0**2 * (1.0 / edges[:-1] - 1.0 / edges[1:])
+        amplitude = np.sqrt(2.0 * band)
+    if not (np.all(np.isfinite(amplitude)) and np.isfinite(np.sum(amplitude)) and np.all(np.isfinite(edges))):
+        raise InputError(f"roughness = {float(roughness)!r} m^3 at n0 = {float(n0)!r} cycle/m with n_min = "
+                         f"{float(n_min)!r}, n_max = {float(n_max)!r}: the harmonics' amplitudes are beyond what a "
+                         "float can hold (check the magnitudes and the units)")
     rng = np.random.default_rng(seed)
     phases = rng.uniform(0.0, 2.0 * np.pi, harmonics)
-    return HarmonicRoad(0.5 * (edges[:-1] + edges[1:]), np.sqrt(2.0 * band), phases)
+    return HarmonicRoad(0.5 * (edges[:-1] + edges[1:]), amplitude, phases)
 
 
 class ProfileRoad(Road):
@@ -244,8 +253,16 @@ class ProfileRoad(Road):
         if np.any(np.diff(x) <= 0):
             raise DataFileError(f"{source}: column 'x' must be strictly increasing")
         self.x, self.z, self.source = x, z, source
-        self._spline = CubicSpline(x, z)
-        self._dspline = self._spline.derivative()
+        with np.errstate(all="ignore"):
+            try:
+                self._spline = CubicSpline(x, z)
+                self._dspline = self._spline.derivative()
+                ok = bool(np.all(np.isfinite(self._spline.c)) and np.all(np.isfinite(self.bandwidth)))
+            except ValueError:
+                ok = False
+        if not ok:
+            raise DataFileError(f"{source}: the cubic spline through the profile is not finite (elevations "
+                                "or station spacings beyond what a float can hold: check the units, m)")
 
     @property
     def bandwidth(self) -> float:

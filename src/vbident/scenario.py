@@ -25,8 +25,10 @@ import numpy as np
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
+from vbident import budget
 from vbident.bridge import BeamBridge, ContinuousBeamBridge, read_modal_npz
-from vbident.errors import DataFileError, ScenarioError, did_you_mean
+from vbident.errors import DataFileError, ScenarioError, did_you_mean, joined_problems, shown, shown_path
+from vbident.errors import shown as _shown          # VehicleSpec has a local name 'shown'
 from vbident.road import (ISO_N0, ProfileRoad, RoadFeature, SmoothRoad, iso8608_road, roughness_of_class,
                           with_features)
 from vbident.sensors import Sensor
@@ -54,7 +56,7 @@ class _Section(BaseModel):
             allowed = {f.alias or n for n, f in cls.model_fields.items()}
             for key in data:
                 if key not in allowed:
-                    raise ValueError(f"unknown key {key!r}{did_you_mean(str(key), allowed)} "
+                    raise ValueError(f"unknown key {shown(key)}{did_you_mean(str(key), allowed)} "
                                      f"(allowed: {', '.join(sorted(allowed))})")
         return data
 
@@ -102,6 +104,16 @@ class _Damped(_Section):
 SpringValue = Annotated[float, Field(ge=0, allow_inf_nan=True)]   # inf: rigid (or clamped)
 
 
+MAX_SPAN = 1e5
+"""Longest span of a continuous beam (m)."""
+MAX_SPAN_RATIO = 1e4
+"""Longest over shortest span of a continuous beam."""
+MAX_SPRING_RATIO = 1e15
+"""A finite vertical support spring may be at most this many EI/L^3 (L the shortest span): the
+root search of the modes slows without bound above (1e30 N/m on the example took minutes); a
+stiffer support is rigid, ``inf``."""
+
+
 class BeamSpec(_Damped):
     """``kind = "beam"``: a uniform Euler-Bernoulli beam; ``length`` for one simply supported
     span (closed-form modes), or ``spans`` for a beam continuous over several (exact modes),
@@ -128,6 +140,17 @@ class BeamSpec(_Damped):
             raise ValueError("@spans: give either 'length' (one simply supported span) or 'spans' (a continuous "
                              "beam), not both")
         n_supports = len(self.spans or [0.0]) + 1
+        if self.spans is not None and (max(self.spans) > MAX_SPAN or max(self.spans) > MAX_SPAN_RATIO * min(self.spans)):
+            raise ValueError(f"@spans: {_shown(self.spans)} (allowed: spans of at most {MAX_SPAN:g} m, the shortest at "
+                             f"least 1/{MAX_SPAN_RATIO:g} of the longest; the modes' root search needs them)")
+        v = self.support_stiffness
+        with np.errstate(all="ignore"):                # float64: no OverflowError, 0 or inf at the extremes
+            shortest = np.float64(min(self.spans or [self.length or 1.0]))
+            stiff = float(MAX_SPRING_RATIO * np.float64(self.youngs_modulus) * self.second_moment / shortest**3)
+        for x in (v if isinstance(v, list) else [v]):
+            if x is not None and math.isfinite(x) and x > stiff:
+                raise ValueError(f"@support_stiffness: {x!r} N/m is more than {MAX_SPRING_RATIO:g} EI/L^3 = {stiff:.3g} "
+                                 "N/m (L the shortest span): a support that stiff is rigid -- give inf")
         for key in ("support_stiffness", "support_rotational_stiffness"):
             v = getattr(self, key)
             if isinstance(v, list) and len(v) != n_supports:
@@ -252,7 +275,7 @@ class VehicleSpec(BaseModel):
         if model is None:
             return data                      # pydantic reports the missing key
         if not isinstance(model, str) or model not in MODEL_NAMES:
-            raise ValueError(f"model: {model!r} is not a vehicle model{did_you_mean(str(model), MODEL_NAMES)} "
+            raise ValueError(f"model: {_shown(model)} is not a vehicle model{did_you_mean(str(model)[:100], MODEL_NAMES)} "
                              f"(allowed: {', '.join(MODEL_NAMES)})")
         common = {"model", "label", "speed_profile"} | set(KINEMATIC_PARAMETERS)
         given = {k: v for k, v in data.items() if k not in common}
@@ -263,7 +286,7 @@ class VehicleSpec(BaseModel):
                 if isinstance(value, list) and key in family.arrays:
                     bad = [x for x in value if isinstance(x, bool) or not isinstance(x, (int, float))]
                     if bad:
-                        errors.append(f"{key}: must be a list of numbers (one per axle, front first), got {value!r}")
+                        errors.append(f"{key}: must be a list of numbers (one per axle, front first), got {_shown(value)}")
             if errors:
                 raise ValueError("; ".join(errors))
         vmodel, flat = resolve_model(model, given)
@@ -271,10 +294,10 @@ class VehicleSpec(BaseModel):
         allowed = set(vmodel.parameters)
         for key, value in flat.items():
             if key not in allowed:
-                errors.append(f"unknown key {key!r}{did_you_mean(str(key), set(shown) | common)} "
+                errors.append(f"unknown key {_shown(key)}{did_you_mean(str(key), set(shown) | common)} "
                               f"(a {model!r} vehicle takes: {', '.join(shown + sorted(common))})")
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                errors.append(f"{key}: must be a number, got {value!r}")
+                errors.append(f"{key}: must be a number, got {_shown(value)}")
         if not errors:
             # the given values and the defaults (the geometry rules run only when nothing is missing)
             known = {k: float(flat[k]) if k in flat else d for k, d in vmodel.parameters.items()
@@ -286,7 +309,7 @@ class VehicleSpec(BaseModel):
                           + (f", one value per axle: {axles})" if family is not None and key in family.arrays else ")")
                           for key in missing)
         if errors:
-            raise ValueError("; ".join(errors))
+            raise ValueError("; ".join(errors[:10]) + (f"; ... and {len(errors) - 10} more" if len(errors) > 10 else ""))
         return data
 
     @property
@@ -510,6 +533,23 @@ class BwimSpec(_Section):
     influence_lines: str | None = None
 
 
+class LimitsSpec(_Section):
+    """``[limits]``: the work budgets of this scenario's runs (:mod:`vbident.budget`; a
+    ``VBIDENT_LIMIT_<KEY>`` environment variable overrides a key; ``inf``: no limit)."""
+
+    memory_gib: Annotated[float, Field(gt=0)] | None = None
+    steps: Annotated[float, Field(gt=0)] | None = None
+    modes: Annotated[float, Field(gt=0)] | None = None
+    fe_nodes: Annotated[float, Field(gt=0)] | None = None
+    fe_seconds: Annotated[float, Field(gt=0)] | None = None
+    road_harmonics: Annotated[float, Field(gt=0)] | None = None
+    event_seconds: Annotated[float, Field(gt=0)] | None = None
+
+
+def _limits_of(table: LimitsSpec | None) -> budget.Limits:
+    return budget.limits(None if table is None else table.model_dump(exclude_none=True))
+
+
 class ScenarioSpec(_Section):
     bridge: BridgeSpec
     vehicles: list[VehicleSpec] = Field(min_length=1)
@@ -519,6 +559,7 @@ class ScenarioSpec(_Section):
     identify: IdentifySpec | None = None
     calibrate: CalibrateSpec | None = None
     bwim: BwimSpec | None = None
+    limits: LimitsSpec | None = None
 
 
 # ---------------------------------------------------------------------------- errors
@@ -547,8 +588,8 @@ def _format_error(err: dict) -> str:
     if typ == "union_tag_invalid":
         ctx = err.get("ctx", {})
         tags = [t.strip(" '") for t in str(ctx.get("expected_tags", "")).split(",")]
-        return (f"{loc}.{ctx.get('discriminator', 'kind').strip(chr(39))}: {ctx.get('tag')!r} is not allowed"
-                f"{did_you_mean(str(ctx.get('tag')), tags)} (allowed: {', '.join(tags)})")
+        return (f"{loc}.{ctx.get('discriminator', 'kind').strip(chr(39))}: {shown(ctx.get('tag'))} is not allowed"
+                f"{did_you_mean(str(ctx.get('tag'))[:100], tags)} (allowed: {', '.join(tags)})")
     if typ == "union_tag_not_found":
         return f"{loc}.kind: missing (say which kind, e.g. kind = \"beam\")"
     if typ == "missing":
@@ -562,7 +603,7 @@ def _format_error(err: dict) -> str:
         return f"{loc}: {msg}"
     if msg.startswith("Assertion failed, "):
         msg = msg[len("Assertion failed, "):]
-    return f"{loc}: {msg} (got {err.get('input')!r})"
+    return f"{loc}: {msg} (got {shown(err.get('input'))})"
 
 
 def validate_scenario(data: dict, source: str = "scenario") -> ScenarioSpec:
@@ -571,7 +612,7 @@ def validate_scenario(data: dict, source: str = "scenario") -> ScenarioSpec:
         return ScenarioSpec.model_validate(data)
     except ValidationError as exc:
         lines = [f"{source}: {_format_error(e)}" for e in exc.errors()]
-        raise ScenarioError("\n".join(lines)) from None
+        raise ScenarioError(joined_problems(lines)) from None
 
 
 # ---------------------------------------------------------------------------- built objects
@@ -656,11 +697,17 @@ class BuiltScenario:
             return road.road_class or f"Gd={road.roughness:g}"
         return road.kind
 
+    @property
+    def limits(self) -> budget.Limits:
+        """The work budgets of the scenario's runs: ``[limits]`` over the defaults, the
+        ``VBIDENT_LIMIT_<KEY>`` environment variables over both (:func:`vbident.budget.limits`)."""
+        return _limits_of(self.spec.limits)
+
     def crossing(self) -> Crossing:
         sim = self.spec.simulation
         try:
             return Crossing(self.bridge, self.vehicles, self.sensors, self.road, dt=self.dt,
-                            duration=sim.duration, **self.integration())
+                            duration=sim.duration, limits=self.limits, **self.integration())
         except (ValueError, DataFileError) as exc:
             raise ScenarioError(f"{self.source}: {exc}") from None
 
@@ -688,7 +735,17 @@ def _check_crossing(built: BuiltScenario) -> list[str]:
     if sim.duration is not None:
         duration = sim.duration
     else:
-        leave = [time_to_leave(v, x_end) for v in built.vehicles]
+        leave = []
+        for i, v in enumerate(built.vehicles):
+            try:
+                leave.append(time_to_leave(v, x_end))
+            except (OverflowError, ZeroDivisionError):      # e.g. speed = 1.7e308 with an acceleration
+                problems.append(f"{src}: vehicles[{i}]: speed = {v.speed!r} m/s, acceleration = {v.acceleration!r} "
+                                "m/s^2 and x0: the time to cross the bridge is beyond what a float can hold "
+                                "(check the magnitudes and the units, SI)")
+                leave.append(0.0)
+        if problems:
+            return problems
         for i, t in enumerate(leave):
             if not np.isfinite(t):
                 problems.append(f"{src}: vehicles[{i}]: the vehicle stops (or its speed profile ends) before "
@@ -739,9 +796,52 @@ def fe_model_of(spec):
 def _build_bridge(spec, base_dir: Path, source: str):
     bridge = _build_undamped_or_modal(spec, base_dir, source)
     try:
-        return spec.rayleigh(bridge)
+        bridge = spec.rayleigh(bridge)
     except ValueError as exc:
         raise ScenarioError(f"{source}: bridge.{exc}") from None
+    return _finite_modes(bridge, spec, source)
+
+
+MAX_FREQUENCY_HZ = 1e9
+"""Highest natural frequency of a bridge mode or a vehicle (Hz) a scenario may have: real ones
+are below a few kHz (1,000 modes of a 25 m beam reach 5 MHz); far above it the exact step's
+coefficients lose every digit (NaN from about 1e18 Hz) -- such values are unit mistakes."""
+
+
+def _finite_modes(bridge, spec, source: str):
+    """The bridge, if its modes are usable: at least one, every frequency finite and > 0, every
+    damping ratio finite, the shapes finite along the deck. Values whose products overflow a
+    float (``youngs_modulus = second_moment = 1e300``, a ``mass_per_length`` of 1e-300) would
+    otherwise simulate to NaN; the message names the bridge's keys."""
+    with np.errstate(all="ignore"):
+        f = np.asarray(bridge.frequencies_hz, dtype=float)
+        problem = None
+        if f.size == 0:
+            problem = "the bridge has no modes"
+        elif not np.all(np.isfinite(f) & (f > 0)) or not np.all(np.isfinite((2 * np.pi * f) ** 2)):
+            bad = f[~(np.isfinite(f) & (f > 0))]
+            problem = (f"the natural frequencies are not finite numbers > 0 (e.g. {float(bad[0]) if bad.size else float(f.max())!r} Hz)")
+        elif f.max() > MAX_FREQUENCY_HZ:
+            problem = (f"mode {int(np.argmax(f > MAX_FREQUENCY_HZ)) + 1} has {float(f.max()):.4g} Hz (allowed: at most "
+                       f"{MAX_FREQUENCY_HZ:g} Hz)")
+        elif not np.all(np.isfinite(np.asarray(bridge.damping_ratios, dtype=float))):
+            problem = "the damping ratios are not finite"
+        else:
+            x = np.linspace(bridge.x_start, bridge.x_end, 7)
+            yr = bridge.y_range
+            y = np.full(x.size, 0.5 * (yr[0] + yr[1]) if yr is not None else 0.0)
+            try:
+                ok = np.all(np.isfinite(bridge.shapes_at(x, y))) and np.all(np.isfinite(bridge.slopes_at(x, y)))
+            except ValueError:                         # a plate deck with holes: found where a wheel is
+                ok = True
+            if not ok:
+                problem = "the mode shapes are not finite"
+    if problem is None:
+        return bridge
+    keys = {"beam": "youngs_modulus, second_moment, mass_per_length, length/spans, support springs",
+            "modal": "the modal file's values"}.get(getattr(spec, "kind", ""), "the bridge's values")
+    raise ScenarioError(f"{source}: bridge: {problem}: {keys} are beyond what a float can hold "
+                        "together (check the magnitudes and the units, SI)")
 
 
 def _build_undamped_or_modal(spec, base_dir: Path, source: str):
@@ -759,8 +859,11 @@ def _build_undamped_or_modal(spec, base_dir: Path, source: str):
         if spec.damping == "rayleigh":
             damping = 0.0
         if not spec.continuous:
-            return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
-                              modes=spec.modes, damping_ratio=damping, bottom_fibre=spec.bottom_fibre)
+            try:
+                return BeamBridge(spec.length, spec.youngs_modulus, spec.second_moment, spec.mass_per_length,
+                                  modes=spec.modes, damping_ratio=damping, bottom_fibre=spec.bottom_fibre)
+            except ValueError as exc:                  # e.g. the modes budget: the message names the key
+                raise ScenarioError(f"{source}: {exc}") from None
         springs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in
                    (("support_stiffness", spec.support_stiffness),
                     ("support_rotational_stiffness", spec.support_rotational_stiffness))}
@@ -770,6 +873,10 @@ def _build_undamped_or_modal(spec, base_dir: Path, source: str):
                                         bottom_fibre=spec.bottom_fibre, **springs)
         except ValueError as exc:
             raise ScenarioError(f"{source}: bridge: {exc}") from None
+        except ArithmeticError:                        # e.g. spans of 1e308 m: the dynamic stiffness overflows
+            raise ScenarioError(f"{source}: bridge: the continuous beam's modes cannot be computed in floating point "
+                                "(spans, youngs_modulus, second_moment, mass_per_length or the springs are beyond "
+                                "what a float can hold together: check the magnitudes and the units, SI)") from None
     path = (base_dir / spec.file)
     try:
         bridge = read_modal_npz(path, bottom_fibre=spec.bottom_fibre)
@@ -790,7 +897,18 @@ def _build_undamped_or_modal(spec, base_dir: Path, source: str):
 
 def _build_road(spec, base_dir: Path, source: str):
     features = [RoadFeature(f.kind, f.x, f.height, f.length) for f in spec.features]
-    return with_features(_build_base_road(spec, base_dir, source), features)
+    road = with_features(_build_base_road(spec, base_dir, source), features)
+    base = getattr(road, "base", road)
+    x = np.array([0.0] + [f.x + 0.5 * f.length for f in spec.features])
+    if hasattr(base, "x"):                                      # a measured profile: inside it
+        x = np.clip(x, base.x[0], base.x[-1])
+    with np.errstate(all="ignore"):
+        ok = np.all(np.isfinite(road.elevation(x))) and np.all(np.isfinite(road.slope(x)))
+    if not ok:
+        raise ScenarioError(f"{source}: road: the elevation or slope is not finite (roughness, a feature's "
+                            "height / length or the profile's values are beyond what a float can hold: "
+                            "check the magnitudes and the units, SI)")
+    return road
 
 
 def _build_base_road(spec, base_dir: Path, source: str):
@@ -799,8 +917,11 @@ def _build_base_road(spec, base_dir: Path, source: str):
     if isinstance(spec, IsoSpec):
         rough = spec.roughness if spec.roughness is not None else roughness_of_class(spec.road_class)
         n0 = spec.n0 if spec.roughness is not None else ISO_N0   # a class is defined at 0.1 cycle/m
-        return iso8608_road(rough, seed=spec.seed, n0=n0, n_min=spec.n_min, n_max=spec.n_max,
-                            harmonics=spec.harmonics)
+        try:
+            return iso8608_road(rough, seed=spec.seed, n0=n0, n_min=spec.n_min, n_max=spec.n_max,
+                                harmonics=spec.harmonics)
+        except ValueError as exc:                          # values that overflow a float together
+            raise ScenarioError(f"{source}: road: {exc}") from None
     try:
         return ProfileRoad.from_csv(base_dir / spec.file)
     except DataFileError as exc:
@@ -815,10 +936,29 @@ def read_speed_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
     problem = speed_profile_problem(t, v)        # the file's pairs, finite, increasing: read_two_columns
     if problem is not None:
         rule, value = problem
-        what = {"speed": f"column 'speed' must be >= 0, got {value!r}",
-                "start": f"must start at time <= 0, starts at {value!r}"}.get(rule, rule)
-        raise DataFileError(f"speed profile {str(path)!r}: {what}")
+        what = {"speed": f"column 'speed' must be >= 0, got {shown(value)}",
+                "start": f"must start at time <= 0, starts at {shown(value)}"}.get(rule, rule)
+        raise DataFileError(f"speed profile {shown_path(path)}: {what}")
     return t, v
+
+
+def _vehicle_overflow(vehicle) -> str | None:
+    """Why a vehicle's parameters cannot be simulated in floating point (its matrices, weight or
+    natural frequencies overflow: a mass of 5e-324 kg, a stiffness of 1e300 N/m), or None."""
+    from scipy.linalg import LinAlgError
+    with np.errstate(all="ignore"):
+        try:
+            m = vehicle.matrices()
+            finite = all(np.all(np.isfinite(a)) for a in (m.M, m.C, m.K, m.gravity, m.k_tyre, m.c_tyre))
+            w = np.asarray(vehicle.natural_frequencies(), dtype=float)
+            finite = finite and bool(np.all(np.isfinite(w))) and bool(np.all(np.isfinite((2 * np.pi * w) ** 2)))
+            finite = finite and bool(np.all(w <= MAX_FREQUENCY_HZ))
+        except (ValueError, LinAlgError, ArithmeticError):
+            finite = False
+    if finite:
+        return None
+    return ("its masses, stiffnesses and dampings give matrices beyond what a float can hold or natural "
+            f"frequencies above {MAX_FREQUENCY_HZ:g} Hz (parameters {_shown(dict(vehicle.params), 200)}); check the magnitudes and the units, SI")
 
 
 def _check_on_deck(bridge, source: str, key: str, x: float | None, y: float | None) -> list[str]:
@@ -835,8 +975,9 @@ def _check_on_deck(bridge, source: str, key: str, x: float | None, y: float | No
 def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario") -> BuiltScenario:
     """Turn a validated scenario into bridge, vehicle, road and sensor objects, with the checks
     that need them (sensors and routes on the deck, strain available, names unique)."""
-    bridge = _build_bridge(spec.bridge, base_dir, source)
-    road = _build_road(spec.road, base_dir, source)
+    with budget.using(_limits_of(spec.limits)):         # the bridge's and road's work budgets
+        bridge = _build_bridge(spec.bridge, base_dir, source)
+        road = _build_road(spec.road, base_dir, source)
     problems: list[str] = []
     vehicles = []
     for i, v in enumerate(spec.vehicles):
@@ -855,6 +996,10 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
                                     speed_profile=profile))
         except ValueError as exc:
             problems.append(f"{source}: vehicles[{i}]: {exc}")
+            continue
+        problem = _vehicle_overflow(vehicles[-1])
+        if problem is not None:
+            problems.append(f"{source}: vehicles[{i}]: {problem}")
             continue
         dy = vehicles[-1].wheel_offsets()[1]
         for j, wheel in enumerate(vehicles[-1].definition.wheels):
@@ -898,7 +1043,9 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
     lines = None
     if spec.bwim is not None and spec.bwim.influence_lines is not None:
         from vbident.monitor.bwim import InfluenceLines
+        from vbident.errors import read_input_file
         try:
+            read_input_file(base_dir / spec.bwim.influence_lines, "influence lines")   # not a FIFO, folder...
             lines = InfluenceLines.from_csv(base_dir / spec.bwim.influence_lines)
         except DataFileError as exc:
             problems.append(f"{source}: bwim.influence_lines: {exc}")
@@ -908,11 +1055,11 @@ def build_scenario(spec: ScenarioSpec, base_dir: Path, source: str = "scenario")
                 problems.append(f"{source}: bwim.influence_lines: channel {unknown[0]!r} of the file is not a sensor "
                                 f"(sensors: {', '.join(sorted(names))})")
     if problems:
-        raise ScenarioError("\n".join(problems))
+        raise ScenarioError(joined_problems(problems))
     built = BuiltScenario(spec, source, base_dir, bridge, tuple(vehicles), road, tuple(sensors), lines)
     problems = _check_crossing(built)
     if problems:
-        raise ScenarioError("\n".join(problems))
+        raise ScenarioError(joined_problems(problems))
     return built
 
 
@@ -992,12 +1139,14 @@ def load_bridge(path: str | Path):
 
     class _BridgeOnly(_Section):
         bridge: BridgeSpec
+        limits: LimitsSpec | None = None
 
     try:
-        spec = _BridgeOnly.model_validate({"bridge": data["bridge"]})
+        spec = _BridgeOnly.model_validate({k: data[k] for k in ("bridge", "limits") if k in data})
     except ValidationError as exc:
         raise ScenarioError("\n".join(f"{path}: {_format_error(e)}" for e in exc.errors())) from None
-    return _build_bridge(spec.bridge, path.parent, str(path))
+    with budget.using(_limits_of(spec.limits)):
+        return _build_bridge(spec.bridge, path.parent, str(path))
 
 
 def load_scenario(path: str | Path) -> BuiltScenario:

@@ -25,7 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
-from vbident import integrate
+from vbident import budget, integrate
 from vbident.bridge.modal import omega_of
 from vbident.errors import InputError
 from vbident.interaction import (ContactGeometry, Motion, contact_geometry, rk4_stable_step,
@@ -45,7 +45,19 @@ phase (rad) per step, 2 pi n_max V_max h <= 0.15 (the contact forces are held li
 step: their error is second order in that phase, and it is the acceleration that carries the
 road's high-frequency content; displacement and strain are within 0.05 % with one step)."""
 GEOMETRY_CACHE = 4
+MAX_DAMPING_RATIO = 1e6
+"""Largest modal damping ratio a Crossing takes: the exact step's coefficients agree with the
+Van Loan exponential to 2e-11 at 1e6 and lose their digits from about 1e12 (tests)."""
 """Contact geometries (shapes and road under every wheel) a Crossing keeps for reuse."""
+
+
+def _whole(ratio: float) -> int:
+    """The substeps a step ratio asks for: ceil(ratio), at least 1; a ratio beyond any budget
+    (inf, from a zero stable step) stays a finite integer that the budget then refuses."""
+    ratio = float(ratio)
+    if not ratio < 1e18:
+        return 10**18
+    return max(1, int(np.ceil(ratio - 1e-9)))
 
 
 def time_to_leave(vehicle: Vehicle, x_end: float) -> float:
@@ -125,11 +137,15 @@ class Crossing:
         number for RK4.
     quasi_static_above : ``exact`` only: modes with omega h above this are quasi-static plus
         free vibration (default pi, the step's Nyquist rate; ``np.inf``: none).
+    limits : the work budget (:class:`vbident.budget.Limits`; default :func:`vbident.budget.current`):
+        a crossing whose one simulation would exceed it is refused here, before any array is
+        built, and every :meth:`simulate` checks its batch again (:class:`~vbident.errors.BudgetError`).
     """
 
     def __init__(self, bridge, vehicles: Sequence[Vehicle], sensors: Sequence[Sensor], road=None, *,
                  dt: float, duration: float | None = None, integrator: str = "exact",
-                 substeps: int | None = None, quasi_static_above: float = QUASI_STATIC_ABOVE):
+                 substeps: int | None = None, quasi_static_above: float = QUASI_STATIC_ABOVE,
+                 limits: budget.Limits | None = None):
         if not vehicles:
             raise InputError("at least one vehicle is needed")
         if not (np.isfinite(dt) and dt > 0):
@@ -151,10 +167,17 @@ class Crossing:
         if not (np.isfinite(duration) and duration > 0):
             raise InputError(f"duration must be > 0, got {duration!r} (do the vehicles reach the bridge?)")
         self.duration = float(duration)
+        self.limits = limits if limits is not None else budget.current()
         self.n_out = int(round(self.duration / self.dt)) + 1
+        self.check_budget()                          # before any array of the crossing is built
         self.time = np.arange(self.n_out) * self.dt
         self.omega = omega_of(bridge)
         self.zeta = np.asarray(bridge.damping_ratios, dtype=float)
+        bad = np.flatnonzero(~((self.zeta >= 0) & (self.zeta <= MAX_DAMPING_RATIO)))
+        if bad.size:
+            raise InputError(f"the bridge's damping ratio of mode {bad[0] + 1} is {float(self.zeta[bad[0]])!r}; "
+                             f"allowed: 0 to {MAX_DAMPING_RATIO:g} (a real deck is damped a few per cent; beyond "
+                             "that the exact step's coefficients lose their digits)")
         self.Ps, self.is_acc = sensor_shapes(bridge, list(self.sensors))
         self.contact_labels = tuple(f"{v.label or f'v{i}'}.{w}" for i, v in enumerate(self.vehicles)
                                     for w in v.definition.wheels)
@@ -163,6 +186,22 @@ class Crossing:
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
         self._derived: dict = {}
+
+    def check_budget(self, batch: int = 1, *, substeps: int | None = None, geometries: int = 1,
+                     record_states: bool = True, substeps_from: str = "given") -> None:
+        """Refuse (:class:`~vbident.errors.BudgetError`) a simulation of ``batch`` members that
+        would exceed the crossing's limits (:func:`vbident.budget.check_simulation`): its internal
+        steps, or the memory of its arrays. Arithmetic only: it allocates nothing. ``substeps``:
+        the internal steps per output step (default: the crossing's, else 1); ``geometries``: the
+        distinct kinematics in the batch; ``record_states``: the vehicle states are kept too;
+        ``substeps_from``: where the substeps came from, for the message."""
+        nc = sum(len(v.definition.wheels) for v in self.vehicles)
+        nv = sum(len(v.definition.dofs) for v in self.vehicles)
+        sub = substeps if substeps is not None else (self.substeps or 1)
+        budget.check_simulation(modes=int(self.bridge.n_modes), samples=self.n_out, wheels=nc, dofs=nv,
+                                sensors=len(self.sensors), substeps=int(sub), substeps_from=substeps_from,
+                                batch=int(batch), geometries=int(geometries), rk4=self.integrator == "rk4",
+                                record_states=record_states, limits=self.limits)
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -281,6 +320,8 @@ class Crossing:
         uniq, gidx = np.unique(kin, axis=0, return_inverse=True)
         gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
         wv, dv = veh.wheel_vehicle, veh.dof_vehicle
+        G = uniq.shape[0]
+        self.check_budget(B, geometries=G, record_states=record_states)
 
         def geometry_on(t):
             # the geometry depends only on the kinematics: identification calls this again and
@@ -297,12 +338,16 @@ class Crossing:
         substeps = self.substeps
         if self.integrator == "rk4" and substeps is None:
             h = rk4_stable_step(self.omega, self.zeta, veh, geometry_on(self.time)[0])
-            substeps = max(1, int(np.ceil(self.dt / h - 1e-9)))
+            substeps = _whole(self.dt / h)
         if self.integrator == "exact" and substeps is None and bool(np.any(self.is_acc)):
             n_road = float(self.road.bandwidth)
             if n_road > 0:
                 v_max = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
-                substeps = max(1, int(np.ceil(2 * np.pi * n_road * v_max * self.dt / ROAD_PHASE_PER_STEP - 1e-9)))
+                substeps = _whole(2 * np.pi * n_road * v_max * self.dt / ROAD_PHASE_PER_STEP)
+        if substeps is not None and substeps != self.substeps:     # chosen here: check it first
+            self.check_budget(B, substeps=substeps, geometries=G, record_states=record_states,
+                              substeps_from=f"chosen by {self.integrator}"
+                              + (" for stability" if self.integrator == "rk4" else " for the road's bandwidth"))
         substeps = substeps or 1
         h = self.dt / substeps
         n_int = (self.n_out - 1) * substeps

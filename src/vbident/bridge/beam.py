@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vbident import budget
 from vbident.bridge.modal import ModalBridge
 
 
@@ -75,6 +76,7 @@ class BeamBridge(LineBeam):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
         if int(self.modes) < 1:
             raise ValueError(f"modes must be >= 1, got {self.modes!r}")
+        budget.check_modes(int(self.modes))
         z = np.atleast_1d(np.asarray(self.damping_ratio, dtype=float))
         if z.size not in (1, int(self.modes)) or np.any(z < 0):
             raise ValueError(f"damping_ratio must be >= 0, one value or one per mode ({self.modes})")

@@ -104,6 +104,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from vbident import budget
 from vbident.bridge.beam import LineBeam
 from vbident.bridge.modal import ModalBridge
 
@@ -349,6 +350,7 @@ class ContinuousBeamBridge(LineBeam):
         if isinstance(m, bool) or not integral or m < 1:
             raise ValueError(f"modes must be an integer >= 1, got {m!r}")
         object.__setattr__(self, "modes", int(m))
+        budget.check_modes(self.modes)                 # before the root search for every mode
         z = np.atleast_1d(np.asarray(self.damping_ratio, dtype=float))
         if z.ndim != 1 or z.size not in (1, self.modes) or np.any(~np.isfinite(z)) or np.any(z < 0):
             raise ValueError(f"damping_ratio must be finite and >= 0, one value or one per mode "

@@ -3,7 +3,10 @@
 This is the only module that touches OpenSees. OpenSees keeps one global model per process, so
 every build runs in a fresh interpreter (``python -m vbident.bridge.fe``) that returns plain
 arrays; nothing of OpenSees' state leaks into the caller, its console chatter goes to a log
-that is shown only if the build fails, and a build can never see another's model. Results are
+that is kept only if the build fails (``cache_dir()/logs``; the error is one bounded line), and
+a build can never see another's model. The build process ends with its parent, however that
+ends (:func:`die_with_parent`), and is stopped after ``fe_seconds`` (:mod:`vbident.budget`);
+a mesh of more than ``fe_nodes`` nodes is refused before it starts. Results are
 cached on disk keyed by the inputs (see :func:`cache_dir`), so a repeated run does not rebuild.
 
 Slab (``kind = "slab"``, the paper's Section 4 bridge)
@@ -56,16 +59,22 @@ import dataclasses
 import hashlib
 import importlib.util
 import json
+import math
 import os
+import re
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import sparse
 
+from vbident import budget
 from vbident.bridge.files import read_modal_npz, write_modal_npz
 from vbident.bridge.modal import ModalBridge
 
@@ -100,6 +109,12 @@ class SlabModel:
         ndof = 3 * (self.mesh[0] - 1) * (self.mesh[1] + 1)
         if not 1 <= self.modes < ndof - 1:
             raise ValueError(f"modes = {self.modes}: the mesh {list(self.mesh)} allows 1..{ndof - 2}")
+        budget.check_modes(self.modes)
+
+    @property
+    def deck_nodes(self) -> int:
+        """Nodes of the mesh."""
+        return (self.mesh[0] + 1) * (self.mesh[1] + 1)
 
 
 @dataclass(frozen=True)
@@ -153,8 +168,17 @@ class GirderModel:
             raise ValueError(f"mesh must be [even number of elements along >= 2, elements per girder "
                              f"spacing >= 1], got {self.mesh!r}")
         object.__setattr__(self, "mesh", (int(self.mesh[0]), int(self.mesh[1])))
-        if self.modes < 1:
-            raise ValueError(f"modes must be >= 1, got {self.modes!r}")
+        ndof = 6 * self.deck_nodes           # the girder nodes follow the deck (rigid links)
+        if not 1 <= self.modes < ndof - 1:
+            raise ValueError(f"modes = {self.modes}: the mesh {list(self.mesh)} allows 1..{ndof - 2}")
+        budget.check_modes(self.modes)
+
+    @property
+    def deck_nodes(self) -> int:
+        """Nodes of the deck mesh (lines: the girders, ``mesh[1]`` per spacing between them, and
+        the two edges when there is an overhang)."""
+        across = self.mesh[1] * (self.girders - 1) + 1 + (2 if self.overhang > 0 else 0)
+        return (self.mesh[0] + 1) * across
 
     @property
     def width(self) -> float:
@@ -213,27 +237,129 @@ def _load_opensees():
     return ops
 
 
-def _worker_main(task: str, payload_path: str, out_path: str) -> None:
-    """Entry point of the build process (``python -m vbident.bridge.fe``)."""
+PARENT_POLL_S = 0.5
+"""The build process checks this often (s) that the process that started it is alive."""
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid: int, death_signal: bool = True) -> None:
+    """Make this process end when ``parent_pid`` (the process that started it) ends, however it
+    ends (SIGKILL included): on Linux the kernel's parent-death signal (``prctl
+    PR_SET_PDEATHSIG``, SIGKILL; only with ``death_signal``: the kernel sends it when the
+    parent's *thread* that started us ends, so a parent that builds from a worker thread asks
+    for the watchdog alone), and everywhere a watchdog thread that polls ``os.getppid()``
+    every ``PARENT_POLL_S`` and exits when the parent is gone (it runs between OpenSees calls)."""
+    if death_signal and sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:                # the parent ended before we got here
+        os._exit(3)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(3)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _worker_main(task: str, payload_path: str, out_path: str, parent_pid: str = "",
+                 death_signal: str = "1") -> None:
+    """Entry point of the build process (``python -m vbident.bridge.fe TASK IN OUT PARENT_PID
+    DEATH_SIGNAL``)."""
+    if parent_pid:
+        die_with_parent(int(parent_pid), death_signal == "1")
     payload = json.loads(Path(payload_path).read_text())
     ops = _load_opensees()
     out = {"slab": _slab_in_opensees, "girder": _girder_in_opensees}[task](ops, payload)
     np.savez(out_path, **{k: np.asarray(v) for k, v in out.items()})
 
 
+MESSAGE_CHARACTERS = 200
+"""A line of the build's output quoted in an error message is cut to this many characters."""
+
+
+def _cut(text: str, n: int = MESSAGE_CHARACTERS) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= n else text[:n] + "..."
+
+
+def _failure(task: str, returncode: int, log: str, log_path: Path | None) -> str:
+    """One bounded line for a failed build: how the process ended, the last Python error line
+    and the first line in which OpenSees reports an error; the whole output is in the log."""
+    lines = [ln.strip() for ln in log.splitlines() if ln.strip()]
+    if returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        how = f"the OpenSees {task} process was killed by {name}"
+        if -returncode == signal.SIGSEGV:
+            how += " (a crash inside OpenSees; a mesh this large or this fine across may be beyond it: a coarser bridge.mesh)"
+    else:
+        how = f"the OpenSees {task} process exited with code {returncode}"
+    errors = [ln for ln in lines if re.match(r"^[A-Za-z_][\w.]*(Error|Exception)\b.*", ln)]
+    said = [ln for ln in lines if re.search(r"error|fail", ln, re.I) and not ln.startswith(("File ", "Traceback"))
+            and ln not in errors]
+    text = how
+    if errors:
+        text += f": {_cut(errors[-1])}"
+    if said:
+        text += f"; OpenSees: {_cut(said[0])!r}"
+    if log_path is not None:
+        text += f" (full output: {log_path})"
+    return text
+
+
+def _keep_log(task: str, log: str) -> Path | None:
+    """The failed build's whole output, kept in ``cache_dir()/logs`` (None if it cannot be)."""
+    try:
+        folder = cache_dir() / "logs"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{task}-build-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+        path.write_text(log[-1_000_000:])
+        return path
+    except OSError:
+        return None
+
+
 def _run_isolated(task: str, payload: dict) -> dict:
-    """Run one OpenSees build in a fresh interpreter; return its arrays. Its console output is
-    shown only if it fails."""
+    """Run one OpenSees build in a fresh interpreter; return its arrays. The build process
+    ends with this one (:func:`die_with_parent`), is killed if this one is interrupted (Ctrl-C,
+    SIGTERM made an exception by the command line) and after ``fe_seconds`` (the work budget);
+    its console output is kept only if it fails, and the error is one bounded line."""
+    lim = budget.current()
+    main = threading.current_thread() is threading.main_thread()
     with tempfile.TemporaryDirectory() as tmp:
-        pin, pout = os.path.join(tmp, "in.json"), os.path.join(tmp, "out.npz")
+        pin, pout, plog = (os.path.join(tmp, n) for n in ("in.json", "out.npz", "build.log"))
         Path(pin).write_text(json.dumps(payload))
-        proc = subprocess.run([sys.executable, "-m", "vbident.bridge.fe", task, pin, pout],
-                              capture_output=True, text=True)
-        if proc.returncode != 0 or not os.path.exists(pout):
-            text = (proc.stdout + proc.stderr)[-3000:]
-            raise RuntimeError(f"OpenSees {task} build failed (exit {proc.returncode}):\n{text}")
+        with open(plog, "wb") as log:
+            proc = subprocess.Popen([sys.executable, "-m", "vbident.bridge.fe", task, pin, pout,
+                                     str(os.getpid()), "1" if main else "0"],
+                                    stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            try:
+                returncode = proc.wait(timeout=None if math.isinf(lim.fe_seconds) else lim.fe_seconds)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+                budget.refuse(f"the OpenSees {task} build", f"still running after {lim.fe_seconds:g} s (stopped)",
+                              "fe_seconds", lim, 4 * lim.fe_seconds, "use a coarser mesh")
+            except BaseException:                     # Ctrl-C, SIGTERM: the build ends with us
+                proc.kill()
+                proc.wait()
+                raise
+        if returncode != 0 or not os.path.exists(pout):
+            text = Path(plog).read_text(errors="replace")
+            raise RuntimeError(_failure(task, returncode, text, _keep_log(task, text)))
         with np.load(pout, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
+
+
+def _check_size(kind: str, model) -> None:
+    """The work budget of a build (:func:`vbident.budget.check_fe_nodes`), before it starts."""
+    budget.check_fe_nodes(kind, model.deck_nodes, model.mesh)
 
 
 def _eigen(ops, n_modes: int) -> np.ndarray:
@@ -432,6 +558,7 @@ def _cached(kind: str, model, build, use_cache: bool) -> ModalBridge:
             return read_modal_npz(path)
         except Exception:
             path.unlink(missing_ok=True)             # a damaged cache entry is rebuilt
+    _check_size(kind, model)                         # a cached model costs nothing: checked only here
     bridge = build(model)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -512,6 +639,7 @@ def slab_static_deflection(model: SlabModel, cases: list[list[tuple[float, float
     """FE static deflection (u_z at every deck node, positive up) of the slab for each load
     case, a list of downward point loads ``[(x, y, P), ...]`` placed at the nearest nodes.
     Returns (x, y, w) with w of shape (cases, nodes)."""
+    _check_size("slab", model)
     node_cases = [[(_slab_node(model, lx, ly), float(P)) for lx, ly, P in case] for case in cases]
     out = _run_isolated("slab", {**dataclasses.asdict(model), "static_cases": node_cases})
     return out["x"], out["y"], out["static_w"]
@@ -519,8 +647,9 @@ def slab_static_deflection(model: SlabModel, cases: list[list[tuple[float, float
 
 def slab_mass_matrix(model: SlabModel) -> np.ndarray:
     """OpenSees' assembled mass matrix on the u_z DOFs of the slab's nodes (dense, for checks)."""
+    _check_size("slab", model)
     return _run_isolated("slab", {**dataclasses.asdict(model), "mass_matrix": True})["M_uz"]
 
 
 if __name__ == "__main__":
-    _worker_main(*sys.argv[1:4])
+    _worker_main(*sys.argv[1:6])

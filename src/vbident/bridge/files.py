@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from vbident.bridge.modal import ModalBridge
-from vbident.errors import DataFileError
+from vbident.errors import DataFileError, decoded_text, read_input_file, shown, shown_path
 
 REQUIRED = ("frequencies_hz", "damping_ratios", "x", "y", "shapes")
 OPTIONAL = ("strain_shapes", "quads")
@@ -54,31 +54,80 @@ def read_modal_npz(path: str | Path, *, bottom_fibre: float | None = None) -> Mo
     line deck without ``strain_shapes``, the distance from the neutral axis to the bottom fibre
     (strain = bottom_fibre x curvature; :class:`ModalBridge`); None: no strain from curvature."""
     path = Path(path)
-    if not path.is_file():
-        raise DataFileError(f"modal file {str(path)!r} does not exist")
-    with open(path, "rb") as fh:
-        if fh.read(4) != b"PK\x03\x04":
-            raise DataFileError(f"modal file {str(path)!r} is not a .npz file (a .npz is a zip archive "
-                                "of arrays, as written by numpy.savez or vbident.write_modal_npz)")
+    name = f"modal file {shown_path(path)}"
+    raw = read_input_file(path, "modal file", MAX_MODAL_BYTES)
+    if raw[:4] != b"PK\x03\x04":
+        raise DataFileError(f"{name} is not a .npz file (a .npz is a zip archive "
+                            "of arrays, as written by numpy.savez or vbident.write_modal_npz)")
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in data.files}
-    except Exception as exc:  # a corrupt or non-npz file
-        raise DataFileError(f"modal file {str(path)!r} is not a readable .npz file ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - a corrupt zip or member: zipfile, zlib, numpy errors
+        raise DataFileError(f"{name} is not a readable .npz file ({type(exc).__name__}: "
+                            f"{str(exc)[:200]})") from None
+    del raw
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
-        raise DataFileError(f"modal file {str(path)!r} lacks the key(s) {', '.join(missing)} "
+        raise DataFileError(f"{name} lacks the key(s) {', '.join(missing)} "
                             f"(required: {', '.join(REQUIRED)}; optional: {', '.join(OPTIONAL)})")
     unknown = sorted(set(arrays) - set(REQUIRED) - set(OPTIONAL))
     if unknown:
-        raise DataFileError(f"modal file {str(path)!r} has unknown key(s) {', '.join(unknown)} "
+        raise DataFileError(f"{name} has unknown key(s) {', '.join(shown(k, 40) for k in unknown[:10])} "
                             f"(allowed: {', '.join(REQUIRED + OPTIONAL)})")
+    for key, a in arrays.items():
+        kinds = "iu" if key == "quads" else "iuf"
+        if a.dtype.kind not in kinds:
+            allowed = "integers" if key == "quads" else "real numbers (float or integer)"
+            raise DataFileError(f"{name}: {key} has dtype {a.dtype} (allowed: {allowed})")
+        if key != "quads" and not np.all(np.isfinite(a)):
+            raise DataFileError(f"{name}: {key} contains NaN or infinite values")
+    return _checked_bridge(name, arrays["frequencies_hz"], arrays["damping_ratios"], arrays["x"], arrays["y"],
+                           arrays["shapes"], arrays.get("strain_shapes"), arrays.get("quads"), bottom_fibre)
+
+
+MAX_COORDINATE = 1e7
+"""Largest node coordinate of a modal file (m): farther is a unit mistake."""
+MAX_MODAL_BYTES = 4_000_000_000
+"""A modal file larger than this is refused before it is read."""
+
+
+def _checked_bridge(name: str, freq, damp, x, y, shapes, strain, quads, bottom_fibre) -> ModalBridge:
+    """The :class:`ModalBridge` of a file's arrays, or a DataFileError naming the file: its
+    checks, and the interpolation of the shapes (splines on a line deck, elements on a plate)
+    evaluated once at the nodes, which must give finite values (a file of 1e300 shapes, or nodes
+    1e-300 m apart, would otherwise give NaN in the simulation)."""
+    for key, v in (("x", x), ("y", y)):
+        v = np.asarray(v)
+        if v.size and v.dtype.kind in "iuf" and np.nanmax(np.abs(v)) > MAX_COORDINATE:
+            raise DataFileError(f"{name}: {key} has a node at {shown(float(np.nanmax(np.abs(v))))} m from the origin "
+                                f"(allowed: |{key}| <= {MAX_COORDINATE:g} m; check the length unit)")
+    if bottom_fibre is not None:
+        bf = float(bottom_fibre)
+        if not (np.isfinite(bf) and bf > 0):
+            raise DataFileError(f"{name}: bottom_fibre = {shown(bottom_fibre)} (allowed: a finite number > 0, m)")
     try:
-        return ModalBridge(arrays["frequencies_hz"], arrays["damping_ratios"], arrays["x"], arrays["y"],
-                           arrays["shapes"], arrays.get("strain_shapes"), arrays.get("quads"),
-                           bottom_fibre)
-    except (ValueError, TypeError) as exc:
-        raise DataFileError(f"modal file {str(path)!r}: {exc}") from None
+        bridge = ModalBridge(freq, damp, x, y, shapes, strain, quads, bottom_fibre)
+        with np.errstate(all="ignore"):
+            if bridge.is_line:
+                px = np.asarray(bridge.x, dtype=float)
+                py = np.zeros_like(px)
+            else:
+                q = bridge.quads
+                px, py = bridge.x[q].mean(axis=1), bridge.y[q].mean(axis=1)
+            probes = [("the shapes", bridge.shapes_at(px, py)), ("their slopes", bridge.slopes_at(px, py))]
+            if bridge.has_strain:
+                probes.append(("the strain shapes", bridge.strains_at(px, py)))
+            probes.append(("the circular frequencies squared", np.asarray(bridge.omega, dtype=float) ** 2))
+    except (ValueError, TypeError, IndexError, ArithmeticError) as exc:
+        if "finite" in str(exc):                       # scipy's spline: "`dydx` must contain only finite values"
+            probes = [("the shapes", np.array(np.nan))]
+        else:
+            raise DataFileError(f"{name}: {str(exc)[:300]}") from None
+    for what, values in probes:
+        if not np.all(np.isfinite(values)):
+            raise DataFileError(f"{name}: {what} interpolated between the nodes are not finite (values "
+                                "or node spacings beyond the range of a float: check the units)")
+    return bridge
 
 
 # =====================================================================================  units
@@ -92,11 +141,11 @@ MASS_UNITS = {"kg": 1.0, "t": 1000.0, "g": 1e-3, "slug": _LBF / 0.3048, "lbf_s2_
 
 def _unit_factors(where: str, length_unit: str, mass_unit: str) -> tuple[float, float]:
     """(metres per length unit, kilograms per mass unit)."""
-    if length_unit not in LENGTH_UNITS:
-        raise DataFileError(f"{where}: length_unit = {length_unit!r} is not allowed "
+    if not isinstance(length_unit, str) or length_unit not in LENGTH_UNITS:
+        raise DataFileError(f"{where}: length_unit = {shown(length_unit)} is not allowed "
                             f"(allowed: {', '.join(LENGTH_UNITS)})")
-    if mass_unit not in MASS_UNITS:
-        raise DataFileError(f"{where}: mass_unit = {mass_unit!r} is not allowed "
+    if not isinstance(mass_unit, str) or mass_unit not in MASS_UNITS:
+        raise DataFileError(f"{where}: mass_unit = {shown(mass_unit)} is not allowed "
                             f"(allowed: {', '.join(MASS_UNITS)})")
     return LENGTH_UNITS[length_unit], MASS_UNITS[mass_unit]
 
@@ -129,13 +178,10 @@ class _Table:
     def __init__(self, path, what: str, required: tuple[str, ...], optional: tuple[str, ...] = ()):
         self.path = Path(path)
         self.what = what
-        self.name = f"{what} file {str(self.path)!r}"
-        if not self.path.is_file():
-            raise DataFileError(f"{self.name} does not exist")
-        try:
-            text = self.path.read_text(encoding="utf-8-sig")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DataFileError(f"{self.name} is not a readable text file ({exc})") from None
+        self.name = f"{what} file {shown_path(self.path)}"
+        raw = read_input_file(self.path, f"{what} file", MAX_MODAL_BYTES)
+        text = decoded_text(raw, self.name, f"a CSV text file with the header {','.join(required)}")
+        del raw
         reader = csv.reader(io.StringIO(text))
         header = None
         rows, lines = [], []
@@ -157,23 +203,23 @@ class _Table:
             raise DataFileError(f"{self.name} is empty: it needs the header {','.join(required)}")
         dup = sorted({c for c in header if header.count(c) > 1})
         if dup:
-            raise DataFileError(f"{self.name}: column(s) {', '.join(dup)} appear more than once "
+            raise DataFileError(f"{self.name}: column(s) {', '.join(c[:40] for c in dup[:10])} appear more than once "
                                 f"in the header (line {header_line})")
         missing = [c for c in required if c not in header]
         if missing:
             raise DataFileError(f"{self.name} lacks the column(s) {', '.join(missing)} "
-                                f"(header found: {','.join(header)}; required: {', '.join(required)}"
+                                f"(header found: {shown(','.join(header))}; required: {', '.join(required)}"
                                 + (f"; optional: {', '.join(optional)}" if optional else "") + ")")
         unknown = [c for c in header if c not in required + optional]
         if unknown:
-            raise DataFileError(f"{self.name} has unknown column(s) {', '.join(unknown)} "
+            raise DataFileError(f"{self.name} has unknown column(s) {', '.join(c[:40] for c in unknown[:10])} "
                                 f"(allowed: {allowed})")
         if not rows:
             raise DataFileError(f"{self.name} has a header but no data rows")
         for cells, line in zip(rows, lines):
             if len(cells) != len(header):
                 raise DataFileError(f"{self.name}, line {line}: {len(cells)} values for the "
-                                    f"{len(header)} columns of the header {','.join(header)}")
+                                    f"{len(header)} columns of the header {shown(','.join(header))}")
         self.header = header
         self.lines = np.asarray(lines, dtype=np.int64)
         self._cols = {c: [r[i] for r in rows] for i, c in enumerate(header)}
@@ -188,11 +234,13 @@ class _Table:
         out = np.empty(len(self.lines))
         for i, raw in enumerate(self._cols[column]):
             try:
-                v = float(raw)
+                v = float(raw) if "_" not in raw else None
             except ValueError:
-                raise DataFileError(f"{self.where(column, i)}: {raw!r} is not a number") from None
+                v = None
+            if v is None:
+                raise DataFileError(f"{self.where(column, i)}: {shown(raw)} is not a number") from None
             if not np.isfinite(v):
-                raise DataFileError(f"{self.where(column, i)}: {raw!r} is not allowed "
+                raise DataFileError(f"{self.where(column, i)}: {shown(raw)} is not allowed "
                                     "(values must be finite numbers, not NaN or infinite)")
             out[i] = v
         return out
@@ -201,14 +249,17 @@ class _Table:
         out = np.empty(len(self.lines), dtype=np.int64)
         for i, raw in enumerate(self._cols[column]):
             try:
-                v = int(raw)
+                v = int(raw) if "_" not in raw and len(raw) <= 18 else None
             except ValueError:
+                v = None
+            if v is None:
                 try:
-                    f = float(raw)
+                    f = float(raw) if "_" not in raw else None
                 except ValueError:
                     f = None
-                if f is None or not np.isfinite(f) or not f.is_integer():
-                    raise DataFileError(f"{self.where(column, i)}: {raw!r} is not an integer") from None
+                if f is None or not np.isfinite(f) or not f.is_integer() or abs(f) >= 2**62:
+                    raise DataFileError(f"{self.where(column, i)}: {shown(raw)} is not an integer "
+                                        f"(allowed: |n| < 2**62)") from None
                 v = int(f)
             out[i] = v
         return out
@@ -229,7 +280,11 @@ def _node_rows(table: _Table, column: str, index: dict[int, int], nodes_name: st
 def _normalise_with_mass(where: str, shapes: np.ndarray, mass_matrix, n: int) -> np.ndarray:
     """The generalised masses g_k = Phi_k^T M Phi_k of shapes (n, m) with a deck mass matrix
     (n, n), or its diagonal (n,)."""
-    M = np.asarray(mass_matrix, dtype=float)
+    try:
+        M = np.asarray(mass_matrix, dtype=float)
+    except (TypeError, ValueError):
+        raise DataFileError(f"{where}: mass_matrix is not an array of numbers (got {shown(mass_matrix)}); "
+                            f"it must be ({n}, {n}) or its diagonal ({n},)") from None
     if M.shape == (n,):
         g = np.einsum("nm,n,nm->m", shapes, M, shapes)
     elif M.shape == (n, n):
@@ -365,11 +420,14 @@ def read_modal_csv(nodes: str | Path, modes: str | Path, shapes: str | Path,
         raise DataFileError(f"{nt.where('y', int(np.argmax(y != y[0])))}: y = {float(y[y != y[0]][0])!r} "
                             f"differs from {float(y[0])!r}, so the deck is a plate and needs its elements: "
                             "give quads (a quads.csv with header n1,n2,n3,n4)")
-    try:
-        return ModalBridge(freq, damp, x * metres, y * metres, phi, strain, q,
-                           None if bottom_fibre is None else bottom_fibre * metres)
-    except (ValueError, TypeError) as exc:
-        raise DataFileError(f"modal CSV files ({nt.name}, ...): {exc}") from None
+    if bottom_fibre is not None:
+        try:
+            bottom_fibre = float(bottom_fibre) * metres
+        except (TypeError, ValueError):
+            raise DataFileError(f"{nt.name}: bottom_fibre = {shown(bottom_fibre)} (allowed: a number > 0, "
+                                f"in {length_unit})") from None
+    return _checked_bridge(f"modal CSV files ({nt.name}, ...)", freq, damp, x * metres, y * metres, phi,
+                           strain, q, bottom_fibre)
 
 
 def write_modal_csv(folder: str | Path, bridge) -> dict[str, Path]:

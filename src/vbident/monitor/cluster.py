@@ -3,6 +3,12 @@ single-threaded ``dask worker`` processes on loopback, each in its own process g
 worker can be killed on its own). For trying ``vbident monitor --scheduler`` locally, and used
 by the tests and the monitor benchmark.
 
+No orphans: each process runs the ``dask`` command under a watchdog (``python -m
+vbident.monitor.cluster PARENT_PID scheduler|worker ...``) that kills its whole process group
+(a worker's nanny and the worker it starts) within ``PARENT_POLL_S`` of the process that
+started the cluster ending, however it ends (SIGKILL included). The local cluster of
+``vbident monitor`` needs none: distributed ends its worker processes with their parent.
+
     with SeparateCluster(2) as cluster:
         monitor(events, scenario, db, scheduler=cluster.address)
 """
@@ -14,8 +20,11 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
-from pathlib import Path
+
+PARENT_POLL_S = 0.5
+"""A cluster process checks this often (s) that the process that started the cluster is alive."""
 
 
 class SeparateCluster:
@@ -27,12 +36,12 @@ class SeparateCluster:
             sock.bind(("127.0.0.1", 0))
             port = sock.getsockname()[1]
         self.address = f"tcp://127.0.0.1:{port}"
-        dask = str(Path(sys.executable).parent / "dask")
+        dask = [sys.executable, "-m", "vbident.monitor.cluster", str(os.getpid())]
         quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        self.scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+        self.scheduler = subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                            "--no-dashboard"], **quiet)
-        self.workers = [subprocess.Popen([dask, "worker", self.address, "--nthreads", "1", "--nworkers", "1",
+        self.workers = [subprocess.Popen([*dask, "worker", self.address, "--nthreads", "1", "--nworkers", "1",
                                           "--no-dashboard", "--host", "127.0.0.1"], **quiet)
                         for _ in range(n_workers)]
         deadline = time.time() + timeout
@@ -63,3 +72,30 @@ class SeparateCluster:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """End this process's group (this process and its children) when ``parent_pid`` is gone."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        try:
+            if os.getpgid(0) == os.getpid():          # our own group (start_new_session): all of it
+                os.killpg(os.getpid(), signal.SIGKILL)
+        finally:
+            os._exit(3)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _main(argv: list[str]) -> None:
+    """``python -m vbident.monitor.cluster PARENT_PID <dask arguments>``: the ``dask`` command
+    under the parent watchdog."""
+    _watch_parent(int(argv[0]))
+    from dask.__main__ import main
+    sys.argv = ["dask", *argv[1:]]
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    _main(sys.argv[1:])

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from vbident.errors import DataFileError, did_you_mean
+from vbident.errors import DataFileError, did_you_mean, shown_path
 
 __all__ = ["Event", "VehicleInfo", "read_event", "write_event", "event_from_arrays", "list_events",
            "FORMAT", "MAX_EVENT_BYTES", "MAX_VEHICLES", "MAX_AXLE_SPACINGS", "MAX_AXLE_SPACING_M",
@@ -484,7 +484,7 @@ def event_from_arrays(event_id: str, bridge_id: str, timestamp: datetime | str,
 
 # ---------------------------------------------------------------------------- reading
 def _where(path: Path) -> str:
-    return f"event {str(path)!r}"
+    return f"event {shown_path(path)}"          # a long name is cut
 
 
 def _read_bytes(path: Path, max_bytes: int, where: str) -> bytes:
@@ -717,7 +717,7 @@ def list_events(folder) -> list[Path]:
     :class:`~vbident.errors.DataFileError`.
     """
     folder = Path(folder)
-    where = f"event folder {str(folder)!r}"
+    where = f"event folder {shown_path(folder)}"
     try:
         entries = list(os.scandir(folder))
     except FileNotFoundError:

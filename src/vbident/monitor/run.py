@@ -14,7 +14,9 @@ Execution: a local Dask cluster of single-threaded worker processes (one per cor
 or an existing cluster (``scheduler``). Only the driver writes the store, one transaction per
 event (``vbident.monitor.store``): killing a worker or the driver loses at most the events in
 flight, which stay pending and are processed by the next run -- every event exactly once.
-A bad event file is recorded as failed with its reason; it never stops the run.
+A bad event file is recorded as failed with its reason; it never stops the run. So is an event
+over the work budget (:mod:`vbident.budget`: its record longer than ``event_seconds``, or its
+simulations over ``steps`` or ``memory_gib``), refused before any of its work starts.
 """
 
 from __future__ import annotations
@@ -65,9 +67,13 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
     from vbident.simulate import Crossing
     from vbident.vehicles import Vehicle
 
+    from vbident import budget
+
     built = _scenario(scenario_path)
     ident = built.identification
     event = read_event(event_path)
+    limits = built.limits                                # the scenario's budgets, for every event alike
+    budget.check_event(event.data.shape[1], event.sample_rate_hz, built.dt, f"event {event_path!r}", limits)
     if not event.vehicles:
         raise VbidentError(f"event {event_path!r}: vehicles: no vehicle was detected (speed and lane are needed)")
     vehicles, templates = [], []
@@ -80,7 +86,8 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
                                 y=info.lane_y, label=f"v{i}"))
     duration = float(event.time[-1])
     crossing = Crossing(built.bridge, vehicles, built.sensors, built.road, dt=built.dt,
-                        duration=duration, **built.integration())
+                        duration=duration, limits=limits, **built.integration())
+    crossing.check_budget(ident.settings().population, record_states=False)   # a generation's batch
     missing = [s for s in ident.sensors if s not in event.names]
     if missing:
         raise VbidentError(f"event {event_path!r}: channels: {missing} missing (the event has {list(event.names)})")
