@@ -209,3 +209,28 @@ def test_a_bwim_influence_file_that_is_a_fifo(example, tmp_path):
     os.mkfifo(tmp_path / "lines.csv")                                                     # InfluenceLines.from_csv hung
     example["bwim"] = {"influence_lines": "lines.csv"}
     refused(ScenarioError, lambda: build(example, tmp_path), "bwim.influence_lines", "is not a regular file")
+
+
+def test_influence_lines_from_a_fifo_a_folder_or_latin1_are_refused_without_blocking(tmp_path):
+    """InfluenceLines.from_csv used to open a FIFO (and block) and to pass its own message; it
+    goes through the one file check now."""
+    from vbident.monitor.bwim import InfluenceLines
+    fifo = tmp_path / "lines.csv"
+    os.mkfifo(fifo)
+    with pytest.raises(DataFileError, match="is not a regular file"):
+        InfluenceLines.from_csv(fifo)
+    with pytest.raises(DataFileError, match="is a folder"):
+        InfluenceLines.from_csv(tmp_path)
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes("lane_y,x,S\n2,0,0\n2,1,\xe9\n".encode("latin-1"))
+    with pytest.raises(DataFileError, match=r"is not UTF-8 text \(byte 0xe9 at line 3"):
+        InfluenceLines.from_csv(latin)
+
+
+def test_a_modal_bridge_with_a_node_coordinate_not_finite_is_refused_when_made():
+    """ModalBridge used to accept it and fail with an IndexError when a wheel was located."""
+    from vbident.bridge import ModalBridge
+    x = np.array([0.0, 5.0, np.nan, 15.0])
+    with pytest.raises(ValueError, match=r"node 2 has x = nan"):
+        ModalBridge(frequencies_hz=np.array([2.0]), damping_ratios=np.array([0.02]), x=x, y=0 * x,
+                    shapes=np.ones((4, 1)))

@@ -112,21 +112,28 @@ def test_same_seed_same_result(slab):
     assert [p.value for p in a.parameters] != [p.value for p in c.parameters]
 
 
-def test_restarts_keep_the_best_start_and_stop_when_it_is_found_twice(slab, monkeypatch):
-    """The restart logic on scripted starts: objectives 0.5, 0.1, 0.3, 0.1 -> the 0.1 start's
-    parameters, and no fifth start (the best was found twice)."""
+def _scripted_starts(monkeypatch, script):
+    """Replace the global search by one that returns start k's (z, objective) = script[k]
+    (seeds seed + 7919 k, from the default seed 1); returns the list of seeds it was asked for."""
     import vbident.identify as ident
-    cr = sdof_crossing(slab)
-    measured = cr.simulate().responses[0, [0]]
-    script = {1: (0.2, 0.5), 1 + 7919: (0.4, 0.1), 1 + 2 * 7919: (0.6, 0.3), 1 + 3 * 7919: (0.41, 0.1)}
+    by_seed = {1 + 7919 * k: zf for k, zf in enumerate(script)}
     seen = []
 
     def fake_search(problem, settings, z0, trace, progress=None):
         seen.append(settings.seed)
-        z, f = script[settings.seed]
+        z, f = by_seed[settings.seed]
         return np.full(z0.size, z), f
 
     monkeypatch.setattr(ident, "global_search", fake_search)
+    return seen
+
+
+def test_restarts_keep_the_best_start_and_stop_when_it_is_found_twice(slab, monkeypatch):
+    """The restart logic on scripted starts: objectives 0.5, 0.1, 0.3, 0.1 -> the 0.1 start's
+    parameters, and no fifth start (the best was found twice)."""
+    cr = sdof_crossing(slab)
+    measured = cr.simulate().responses[0, [0]]
+    seen = _scripted_starts(monkeypatch, [(0.2, 0.5), (0.4, 0.1), (0.6, 0.3), (0.41, 0.1)])
     res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(polish=False, restarts=6))
     assert seen == [1, 1 + 7919, 1 + 2 * 7919, 1 + 3 * 7919]
     assert res.starts == (0.5, 0.1, 0.3, 0.1) and res.objective == 0.1
@@ -140,19 +147,9 @@ def test_two_starts_agreeing_above_a_target_do_not_end_the_restarts(slab, monkey
     """With a target, a basin found twice above it is a local minimum found twice: scripted
     objectives 0.5, 0.1, 0.1, 1e-6 with target 1e-5 run four starts and keep the fourth (without
     a target the same script stops at the third, the best found twice)."""
-    import vbident.identify as ident
     cr = sdof_crossing(slab)
     measured = cr.simulate().responses[0, [0]]
-    script = {1: (0.2, 0.5), 1 + 7919: (0.4, 0.1), 1 + 2 * 7919: (0.41, 0.1), 1 + 3 * 7919: (0.6, 1e-6),
-              1 + 4 * 7919: (0.7, 0.3)}
-    seen = []
-
-    def fake_search(problem, settings, z0, trace, progress=None):
-        seen.append(settings.seed)
-        z, f = script[settings.seed]
-        return np.full(z0.size, z), f
-
-    monkeypatch.setattr(ident, "global_search", fake_search)
+    seen = _scripted_starts(monkeypatch, [(0.2, 0.5), (0.4, 0.1), (0.41, 0.1), (0.6, 1e-6), (0.7, 0.3)])
     res = identify(cr, paper_parameters(0, SDOF), ["S5_d"], measured, Settings(polish=False, restarts=6, target=1e-5))
     assert res.starts == (0.5, 0.1, 0.1, 1e-6) and res.objective == 1e-6
     assert res.parameters[0].value == pytest.approx(paper_parameters(0, SDOF)[0].to_value(0.6))

@@ -218,3 +218,15 @@ def test_cli_optimizers_are_the_library_ones():
     from vbident.cli import OPTIMIZERS
     from vbident.identify.optimize import OPTIMIZERS as LIBRARY
     assert OPTIMIZERS == LIBRARY
+
+
+def test_names_with_dollar_signs_are_drawn_as_plain_text(tmp_path):
+    """A sensor named like mathtext (issue 18: a traceback at draw time before) is drawn as
+    written, in every plot that shows user names, and the figures are written."""
+    t = np.linspace(0.0, 1.0, 50)
+    name = r"$\frac{x$"
+    fig = plots.plot_responses(t, [(name, "displacement", np.sin(t))], title="a $ title $\\alpha",
+                               path=tmp_path / "r.png")
+    assert fig.axes[0].get_ylabel().startswith(r"\$\frac{x\$") and (tmp_path / "r.png").stat().st_size > 0
+    plots.plot_identification(t, [(name, "strain", t, t)], [1.0, 0.5], path=tmp_path / "i.png")
+    assert (tmp_path / "i.png").stat().st_size > 0

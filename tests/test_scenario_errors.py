@@ -7,7 +7,6 @@ Each test checks the text of the message, not only that something raised.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import tomllib
@@ -22,37 +21,20 @@ from vbident.bridge import ModalBridge
 from vbident.bridge.files import write_modal_npz
 from vbident.errors import DataFileError, ScenarioError
 from vbident.scenario import build_scenario, load_scenario, validate_scenario
+from tests.fuzzing import toml_value
 
 EXAMPLE = Path(vbident.__file__).parent / "examples" / "yang_yau.toml"
 SOURCE = "case.toml"
 
 
 # ----------------------------------------------------------------------------- helpers
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(i) for i in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
-
-
 def _is_table_array(v) -> bool:
     return isinstance(v, list) and bool(v) and all(isinstance(i, dict) for i in v)
 
 
 def to_toml(d: dict, prefix: str = "") -> str:
     """A minimal TOML writer for scenario dicts (tables, arrays of tables, scalars, lists)."""
-    lines = [f"{k} = {_value(v)}" for k, v in d.items()
+    lines = [f"{k} = {toml_value(v)}" for k, v in d.items()
              if not isinstance(v, dict) and not _is_table_array(v)]
     for k, v in d.items():
         if isinstance(v, dict):

@@ -71,10 +71,17 @@ def _one_panel(ax, figsize):
     return ax.figure, ax, False
 
 
+def _plain(text) -> str:
+    """A user's name or label as plain text in a figure: its dollar signs escaped, so that
+    matplotlib does not parse it as mathtext (``$\\frac{x$`` as a sensor name would stop the
+    drawing with a ParseSyntaxException)."""
+    return str(text).replace("$", r"\$")
+
+
 def _finish(fig, path, title: str | None = "", owned: bool = True, dpi: int = 110, **title_kw):
     """Title, lay out (a figure made here), write (PNG, when ``path`` is given) and return it."""
     if title:
-        fig.suptitle(title, **title_kw)
+        fig.suptitle(_plain(title), **title_kw)
     if owned:
         fig.tight_layout()
     if path is not None:
@@ -92,7 +99,7 @@ def plot_responses(time: np.ndarray, channels: Sequence[tuple[str, str, np.ndarr
     fig, panels, owned = _panels(axes, n, (8, 2.2 * n + 0.6), "one per channel", sharex=True)
     for ax, (name, kind, values) in zip(panels, channels):
         ax.plot(time, values, lw=1.0)
-        ax.set_ylabel(f"{name}\n[{UNITS.get(kind, '')}]")
+        ax.set_ylabel(f"{_plain(name)}\n[{UNITS.get(kind, '')}]")
         ax.grid(True, alpha=0.3)
     panels[-1].set_xlabel("time [s]")
     return _finish(fig, path, title, owned)
@@ -148,7 +155,7 @@ def plot_identification(time: np.ndarray, channels: Sequence[tuple[str, str, np.
     for ax, (name, kind, meas, rec) in zip(panels[:n], channels):
         ax.plot(time, meas, lw=0.9, color="0.55", label="measured")
         ax.plot(time, rec, lw=1.1, ls="--", color="C3", label="reconstructed")
-        ax.set_ylabel(f"{name}\n[{UNITS.get(kind, '')}]")
+        ax.set_ylabel(f"{_plain(name)}\n[{UNITS.get(kind, '')}]")
         ax.set_xlabel("time [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
@@ -181,9 +188,9 @@ def plot_sensitivity(result, *, axes=None, title: str = "", path: str | Path | N
         ax.plot(t, result.nominal[s], color="k", lw=1.2, ls="-", label="nominal")
         for p, lab in enumerate(result.labels):
             ax.plot(t, result.perturbed[p, s], color=colours[p % len(colours)], lw=1.0,
-                    ls=_STYLES[p % len(_STYLES)], label=f"{lab} {_percent(result.step)}")
+                    ls=_STYLES[p % len(_STYLES)], label=f"{_plain(lab)} {_percent(result.step)}")
         kind = result.sensor_kinds[s]
-        ax.set_ylabel(f"{result.sensor_names[s]} ({kind})\n[{UNITS.get(kind, '')}]", fontsize=9)
+        ax.set_ylabel(f"{_plain(result.sensor_names[s])} ({kind})\n[{UNITS.get(kind, '')}]", fontsize=9)
         ax.grid(True, alpha=0.3)
         if s == 0:
             ax.legend(fontsize=8, ncol=min(P + 1, 4), loc="best")
@@ -201,7 +208,7 @@ def plot_sensitivity(result, *, axes=None, title: str = "", path: str | Path | N
     for p, lab in enumerate(result.labels):
         heights = np.where(np.isfinite(rel[p]), rel[p], 0.0)
         pos = xs - 0.4 + width * (p + 0.5)
-        bar.bar(pos, heights, width=width, color=colours[p % len(colours)], label=lab)
+        bar.bar(pos, heights, width=width, color=colours[p % len(colours)], label=_plain(lab))
         for x, h in zip(pos, rel[p]):
             if np.isfinite(h):
                 bar.annotate(f"{h:.2g}", (x, h if h > 0 else 0.0), ha="center", va="bottom", fontsize=7,
@@ -211,7 +218,7 @@ def plot_sensitivity(result, *, axes=None, title: str = "", path: str | Path | N
         bar.set_ylim(finite.min() / 3, finite.max() * 10 ** (0.35 * np.log10(finite.max() / finite.min())))
     elif finite.size:
         bar.set_ylim(0.0, finite.max() * 1.45)       # room for the legend above the bars
-    bar.set_xticks(xs, [f"{n}\n({k})" for n, k in zip(result.sensor_names, result.sensor_kinds)], fontsize=8)
+    bar.set_xticks(xs, [f"{_plain(n)}\n({k})" for n, k in zip(result.sensor_names, result.sensor_kinds)], fontsize=8)
     bar.set_ylabel(r"$\|r_p - r_0\| / \|r_0\|$ [%]", fontsize=9)
     bar.set_title(f"relative change of each response with the parameter {_percent(result.step)}", fontsize=9)
     bar.grid(True, axis="y", alpha=0.3)
@@ -236,7 +243,7 @@ def plot_corner(posterior, truths: Sequence[float | None] | None = None, *, fig=
     (PNG, 80 dpi). At most 20,000 samples are drawn (evenly thinned)."""
     import corner
 
-    labels = [f"v{v}.{n}" for v, n in posterior.names]
+    labels = [_plain(f"v{v}.{n}") for v, n in posterior.names]
     samples = posterior.samples
     if samples.shape[0] > 20000:
         samples = samples[np.linspace(0, samples.shape[0] - 1, 20000).astype(int)]

@@ -163,6 +163,10 @@ class ModalBridge:
             raise ValueError(f"damping_ratios must have shape ({m},) with values >= 0, got {z.shape}")
         if x.ndim != 1 or y.shape != x.shape or x.size < 2:
             raise ValueError(f"x and y must be 1-D of equal length >= 2, got {x.shape} and {y.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            bad = int(np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0])
+            raise ValueError(f"node coordinates must be finite numbers, node {bad} has "
+                             f"x = {float(x[bad])!r}, y = {float(y[bad])!r}")
         n = x.size
         if s.shape != (n, m):
             raise ValueError(f"shapes must have shape (nodes, modes) = ({n}, {m}), got {s.shape}")

@@ -432,14 +432,14 @@ class InfluenceLines:
     @classmethod
     def from_csv(cls, path) -> "InfluenceLines":
         """Read the file :meth:`to_csv` writes (every lane on the same nodes)."""
-        from vbident.errors import DataFileError
-        where = f"influence lines {str(path)!r}"
-        try:
-            with open(path, encoding="utf-8-sig") as f:
-                header = f.readline().strip().split(",")
-                rows = [line.split(",") for line in f if line.strip()]
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DataFileError(f"{where}: cannot be read ({exc})") from None
+        from vbident.errors import DataFileError, decoded_text, read_input_file, shown_path
+        where = f"influence lines {shown_path(path)}"
+        # the one check of a data file (a FIFO or a folder refused before it is opened)
+        text = decoded_text(read_input_file(path, "influence lines"), where,
+                            "a CSV of lane_y, x and one column per sensor")
+        lines_ = text.splitlines()
+        header = (lines_[0] if lines_ else "").strip().split(",")
+        rows = [line.split(",") for line in lines_[1:] if line.strip()]
         if header[:2] != ["lane_y", "x"] or len(header) < 3:
             raise DataFileError(f"{where}: the header must be lane_y,x,<sensor>,... (got {','.join(header)[:200]!r})")
         try:
