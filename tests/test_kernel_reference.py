@@ -199,7 +199,7 @@ def test_exact_with_precomputed_contact_products(calls, model, params):
     crossing = Crossing(bridge, [car], sensors, iso8608_road(64e-6, seed=2), dt=1e-3)
     values = np.linspace(0.7, 1.3, 8)[:, None] * params[name]
     ours, ref, args = simulate_both(calls, crossing, values, [(0, name)])
-    pre, E1, E2, E3 = args[6]
+    pre, E1, E2, E3, split = args[6]
     assert np.unique(args[1][5]).size == 1 and pre                           # one geometry: precomputed
     assert (E2.shape == (1, 1, 1, 1)) == (model == "sdof")                   # E2 only with dampers
     assert_agree(ours, ref)
@@ -226,6 +226,93 @@ def test_exact_fixed_sizes_version_equals_the_general_one(calls, monkeypatch, mo
     for a, b in [(fixed.responses, general.responses), (fixed.contact_forces, general.contact_forces),
                  (fixed.vehicle_accelerations, general.vehicle_accelerations)]:
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()       # (the truck's roll is round-off)
+
+
+@pytest.fixture
+def modes_run(monkeypatch):
+    """The number of modes each compiled exact-kernel call loops over (fewer than the bridge's
+    when the quasi-static split applies)."""
+    seen = []
+    version = integrate.exact_version
+
+    def spying(nv, nc):
+        compiled = version(nv, nc)
+
+        def call(*args):
+            seen.append(args[0][0].size)
+            compiled(*args)
+        return call
+
+    monkeypatch.setattr(integrate, "exact_version", spying)
+    return seen
+
+
+SPLIT_CASES = {
+    # vehicle, its parameter and values; x0 < 0: enters mid-record, x0 > 0: on the bridge at t = 0
+    "sdof entering": (Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=27.78, x0=-3.0),
+                      "mass", 5750.0),
+    "sdof on the deck at t = 0": (Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3},
+                                          speed=20.0, x0=7.0), "mass", 5750.0),
+    "truck at the support, tyre dampers": (Vehicle("two_axle_3d", {"c_tyre_front": 2000.0, "c_tyre_rear": 4000.0},
+                                                   speed=25.0, x0=0.0, y=0.5), "body_mass", 17000.0),
+    "truck on the deck, leaving": (Vehicle("two_axle_3d", {}, speed=25.0, x0=12.0, y=0.5), "body_mass", 17000.0),
+    "half car lifting off": (Vehicle("half_car", LIGHT_HALF_CAR, speed=35.0, x0=-10.0), "body_mass", 800.0),
+}
+
+
+@pytest.mark.parametrize("case", list(SPLIT_CASES))
+def test_exact_quasi_static_split_equals_the_reference(calls, modes_run, case):
+    """With a batch on one geometry the exact kernel runs its loops over the dynamic modes only
+    and takes the quasi-static modes' free vibrations from per-geometry tables
+    (``integrate.quasi_static_split``); the reference keeps every mode in its step. They agree to
+    round-off: entering (kinks), on the deck at t = 0 (an initial free vibration), leaving,
+    with tyre dampers (the velocity sums and Xq), on a class E road with lift-off."""
+    vehicle, name, nominal = SPLIT_CASES[case]
+    bridge = BeamBridge(**YY, modes=40, damping_ratio=0.02, bottom_fibre=0.5)
+    sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 10.0), Sensor("e", "strain", 9.0)]
+    road = iso8608_road(4096e-6 if "lifting" in case else 256e-6, seed=3)
+    crossing = Crossing(bridge, [vehicle], sensors, road, dt=1e-3, duration=1.0)
+    values = np.linspace(0.7, 1.3, 6)[:, None] * nominal
+    ours, ref, args = simulate_both(calls, crossing, values, [(0, name)])
+    e = args[0][2][8]
+    assert 10 <= np.sum(e > 0) < e.size                                     # quasi-static modes, and others
+    assert modes_run == [np.sum(e == 0)]                                    # the split ran
+    assert_agree(ours[:2], ref[:2])
+    for a, b in zip(ours[2:], ref[2:]):     # vehicle DOFs: the trucks' roll on a beam is round-off
+        assert np.abs(a - b).max() <= RTOL * np.abs(b).max()
+    if "lifting" in case:
+        assert (ours[1] == 0).any(axis=2).all()
+    if "dampers" in case:
+        assert args[6][4][8].shape[1:] == (args[1][0].shape[1], 4, 4)       # Xq: the dampers' term
+
+
+def test_exact_quasi_static_split_falls_back_on_a_free_vibration_it_cannot_hold(calls, modes_run):
+    """A member whose quasi-static modes start with a free vibration outside the split's initial
+    basis runs every mode in the loop (and still agrees with the reference); without quasi-static
+    modes there is no split at all."""
+    bridge = BeamBridge(**YY, modes=40, damping_ratio=0.02, bottom_fibre=0.5)
+    car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=27.78, x0=-3.0)
+    crossing = Crossing(bridge, [car], [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 10.0)],
+                        dt=1e-3, duration=0.6)
+    values = np.linspace(0.7, 1.3, 6)[:, None] * 5750.0
+    crossing.simulate(values, names=[(0, "mass")])
+    args = list(calls.pop("exact_kernel"))
+    e = args[0][2][8]
+    assert modes_run == [np.sum(e == 0)]
+    xi0 = args[3][0].copy()
+    xi0[2, e > 0] = 1e-6 * np.random.default_rng(1).standard_normal(np.sum(e > 0))  # one member rings
+    args[3] = (xi0, *args[3][1:])
+    outputs = [np.zeros_like(a) for a in args[-1]]
+    fresh = [np.full_like(a, np.nan) for a in args[-1]]
+    integrate.exact_kernel(*args[:-1], tuple(outputs))
+    exact_reference(*args[:-1], tuple(fresh))
+    assert modes_run[-1] == e.size                                          # no split
+    assert_agree(outputs, fresh)
+    assert np.abs(outputs[0][2] - outputs[0][1]).max() > 0                  # that member differs
+    cb = integrate.modal_foh_coefficients(crossing.omega, crossing.zeta, 1e-3, np.inf)     # none quasi-static
+    geo = args[1]
+    assert integrate.quasi_static_split(cb, geo[0], geo[1], *geo[6:9], crossing.Ps, crossing.is_acc,
+                                        crossing.zeta, 1, False) is None
 
 
 # ============================================================================ RK4

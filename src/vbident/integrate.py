@@ -727,7 +727,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
     constants to numba, and part of its cache key), or read from the arrays where 0."""
 
     @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-    def kernel(bridge, geometry, vehicles, state0, sensors, control, products, outputs):
+    def kernel(bridge, geometry, vehicles, state0, sensors, control, products, quasi, outputs):
         omega, zeta, cb = bridge
         Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
         Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
@@ -735,6 +735,8 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
         Ps, is_acc = sensors
         out_every, n_int, accelerating, record_states = control
         pre, E1, E2, E3 = products
+        split, Yq, TW, TS, Xq, amp0 = quasi
+        CW = TW.shape[3]                                # wheel sums per event: 1, or 3 with dampers
         resp, forces, ustore, astore = outputs
         if nv_fixed == 0:                               # the closure's constants, or the arrays' sizes
             nv = g.shape[1]
@@ -792,6 +794,8 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                             acc = 0.0
                             for i in range(m):
                                 acc += Sp[s, i] * Nc[g_, t_, j, i]
+                            if split:                   # the quasi-static modes' part (split off)
+                                acc += Yq[g_, o_, s, j]
                             Y[g_, o_, s, j] = acc
         for b in prange(B):
             gi = gidx[b]
@@ -830,6 +834,17 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
             idx = np.empty(nc, dtype=np.int64)
             tmp = np.empty(nv)
             sums = np.zeros(3)
+            amp = np.zeros(5 * nc)                      # split: the free responses' amplitudes
+            act = np.empty(5 * nc, dtype=np.int64)      # (F_j at each kink, the initial state's)
+            nact = 0                                    # and the events with one, in act[:nact]
+            rq = np.zeros(S)                            # their sensor readings and wheel sums
+            wq = np.zeros((3, nc))
+            if split:
+                for ev in range(3 * nc):
+                    if amp0[b, ev] != 0.0:
+                        amp[2 * nc + ev] = amp0[b, ev]
+                        act[nact] = 2 * nc + ev
+                        nact += 1
             for j in range(nc):
                 F[j] = F0init[b, j]
             # zs holds the vehicles' force-free state z* of the step before, z_n = z*_{n-1} + W F_n;
@@ -849,8 +864,16 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
             for n in range(n_int + 1):
                 if countdown == 0:
                     countdown = out_every
+                    if split:                           # the quasi-static modes' free vibrations
+                        for s in range(S):
+                            rq[s] = 0.0
+                        for a_ in range(nact):
+                            ev = act[a_]
+                            am = amp[ev]
+                            for s in range(S):
+                                rq[s] += am * TS[gi, o, ev, s]
                     for s in range(S):
-                        acc = 0.0
+                        acc = rq[s] if split else 0.0
                         if pre:
                             for j in range(nc):
                                 acc -= Y[gi, o, s, j] * F[j]
@@ -909,6 +932,10 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                                 for i in range(m):
                                     xs[i] += ev_kx[gi, j, w_, i] * F[j]
                                     vs[i] += ev_kv[gi, j, w_, i] * F[j]
+                                if split and F[j] != 0.0:
+                                    amp[2 * j + w_] = F[j]
+                                    act[nact] = 2 * j + w_
+                                    nact += 1
                     _wheel_sums(Nc, dNc, gi, k, 0, xs, vs, ctb[0] != 0.0, sums)
                 # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
                 #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})];
@@ -931,6 +958,16 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                             acc += G0b[r, c] * fn[c] + G1b[r, c] * f1[c]
                         zs[r] += acc
                 # ---- Eq. 16, 18 in the force-free state: f0 = -k Delta* - c Delta'*
+                if split:                               # the quasi-static modes' part of the sums
+                    for c in range(CW):
+                        for j in range(nc):
+                            wq[c, j] = 0.0
+                    for a_ in range(nact):
+                        ev = act[a_]
+                        am = amp[ev]
+                        for c in range(CW):
+                            for j in range(nc):
+                                wq[c, j] += am * TW[gi, k, ev, c, j]
                 for j in range(nc):
                     au = 0.0
                     av = 0.0
@@ -939,6 +976,14 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                         av += Ab[j, r] * zs[nv + r]
                     if j > 0:
                         _wheel_sums(Nc, dNc, gi, k, j, xs, vs, ctb[j] != 0.0, sums)
+                    if split:
+                        sums[0] += wq[0, j]
+                        if ctb[j] != 0.0:
+                            x_ = wq[1, j]
+                            for l in range(nc):
+                                x_ += Xq[gi, k, j, l] * F[l]
+                            sums[1] += x_
+                            sums[2] += wq[2, j]
                     f0[j] = _tyre_law(ktb[j], ctb[j], au, av, sums, Vc[gi, k, j], rc[gi, k, j], rdc[gi, k, j])
                 # ---- condensation: H = I + k (Zu + N B1 N^T) + c (Zv + N D1 N^T + V N' B1 N^T)
                 # (N B1 N^T and N D1 N^T are symmetric: one pass over the modes per pair j <= l;
@@ -1082,7 +1127,177 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
     of once per batch member; without (many distinct geometries) they are summed here.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
-    exact_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control, products, outputs)
+    pre, E1, E2, E3, *rest = products
+    split = rest[0] if rest else None
+    amp0 = _initial_amplitudes(state0, geometry[5], split) if split is not None and pre else None
+    if amp0 is not None:
+        dyn, Nd, dNd, kxd, kvd, Yq, TW, TS, Xq = split[:9]
+        omega, zeta, cb = bridge
+        Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
+        xi0, xid0, u0, v0, F0init = state0
+        Ps, is_acc = sensors
+        c = np.ascontiguousarray
+        bridge = (c(omega[dyn]), c(zeta[dyn]), c(cb[:, dyn]))
+        geometry = (Nd, dNd, Vc, rc, rdc, gidx, ev_step, kxd, kvd, axd)
+        state0 = (c(xi0[:, dyn]), c(xid0[:, dyn]), u0, v0, F0init)
+        sensors = (c(Ps[:, dyn]), is_acc)
+        quasi = (True, Yq, TW, TS, Xq, amp0)
+    else:
+        quasi = _NO_SPLIT
+    exact_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control,
+                                      (pre, E1, E2, E3), quasi, outputs)
+
+
+_NO_SPLIT = (False, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1, 1, 1)), np.zeros((1, 1, 1, 1)),
+             np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+
+SPLIT_RESIDUAL = 1e-12
+"""Largest relative residual with which a member's initial free vibration on the quasi-static
+modes may be written in :func:`quasi_static_split`'s initial basis; above it (a state the basis
+cannot hold), the call runs every mode in the loop."""
+
+
+def _initial_amplitudes(state0, gidx, split):
+    """Each member's initial free vibration of the quasi-static modes, (q0, q0') on them, as
+    amplitudes of the split's initial basis (B, 3 nc), or None when some member's is not in it
+    (then the kernel runs without the split)."""
+    dyn, basis, pinv = split[0], split[9], split[10]
+    xi0, xid0 = state0[0], state0[1]
+    qs = np.ones(xi0.shape[1], dtype=bool)
+    qs[dyn] = False
+    target = np.concatenate([xi0[:, qs], xid0[:, qs]], axis=1)          # (B, 2 mq)
+    if not np.any(target):
+        return np.zeros((xi0.shape[0], basis.shape[2]))
+    amp = np.einsum("bem,bm->be", pinv[gidx], target)
+    residual = np.einsum("bme,be->bm", basis[gidx], amp) - target
+    scale = np.abs(target).max(axis=1)
+    if np.any(np.abs(residual).max(axis=1) > SPLIT_RESIDUAL * np.where(scale > 0, scale, 1.0)):
+        return None
+    return np.ascontiguousarray(amp)
+
+
+def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out_every: int,
+                       dampers: bool):
+    """The exact kernel's work on the quasi-static modes, moved out of its time loop.
+
+    A quasi-static mode (e > 0, :func:`modal_foh_coefficients`) is its static part e p plus a
+    free vibration q that no force drives: q starts at zero when the vehicles start off the
+    bridge, and only the kinks of a wheel entering or leaving (:func:`kink_corrections`) set it
+    going, each by ``kx F_j, kv F_j`` with the wheel's force at that step. So q is a sum over at
+    most 2 n_c events of the event's free response, the same for every member with this
+    geometry, times a scalar per member. What the kernel needs of those modes is therefore
+    precomputed here per geometry, and its loops run over the dynamic modes only:
+
+    - ``TW`` (G, T, 5 nc, C, nc): each wheel's modal sums (N q, N q', N' q) at step k of each
+      event's unit free response (C = 3 with ``dampers``, else 1: N q only);
+    - ``TS`` (G, n_out, 5 nc, S): each sensor's reading of it at the output times;
+    - ``Yq`` (G, n_out, S, nc): the sensors' static part, Sp N_j^T over these modes;
+    - ``Xq`` (G, T, nc, nc): N_j(t_k) (e / h) N_l(t_{k-1})^T, the quasi-static velocity's
+      (e / h) p_n part of the damper sums, only with ``dampers``.
+
+    Events are numbered 2 j + w (w = 0 entry, 1 exit). A vehicle on the bridge at t = 0 starts
+    the free parts too: q0 = e N0^T (F0 - Fs) (the force at t = 0 less the static one) and
+    q0' = e (N0'^T V0 F0 + N0^T F0'), so 3 nc more events 2 nc + 3 j + (0, 1, 2) start at step 0
+    from the basis (e N0_j, 0), (0, e N0_j), (0, e N0'_j); the kernel's dispatcher writes each
+    member's initial state in it (the pseudo-inverse ``pinv``) and runs without the split
+    when that leaves a residual (:data:`SPLIT_RESIDUAL`). Returns (dyn, Nd, dNd, kxd, kvd, Yq,
+    TW, TS, Xq, basis, pinv) with ``dyn`` the dynamic modes' indices and Nd, dNd, kxd, kvd the
+    geometry's arrays on them, or None when no mode is quasi-static. Exact: the kernel with the
+    split agrees with the reference to round-off (tests/test_kernel_reference.py).
+    """
+    e = cb[8]
+    qs = e > 0
+    if not np.any(qs):
+        return None
+    dyn = np.flatnonzero(~qs)
+    c = np.ascontiguousarray
+    G, T, nc, _ = Nc.shape
+    Nq, dNq = c(Nc[..., qs]), c(dNc[..., qs])
+    Psq = Ps[:, qs]
+    om2 = 1.0 / e[qs]                                   # omega^2 on these modes
+    tzo = 2.0 * np.broadcast_to(zeta, e.shape)[qs] * np.sqrt(om2)
+    Sq = np.where(is_acc[:, None], -om2 * Psq, Psq)
+    Sqd = np.where(is_acc[:, None], -tzo * Psq, 0.0)
+    Sp = np.where(is_acc[:, None], 0.0, e[qs] * Psq)    # accelerometers: no static acceleration
+    n_out = (T - 1) // out_every + 1
+    Yq = c(np.einsum("si,goji->gosj", Sp, Nq[:, ::out_every]))
+    C = 3 if dampers else 1
+    E = 5 * nc                                          # 2 nc kinks, 3 nc initial states
+    mq = Nq.shape[-1]
+    start = np.full((G, E), -1, dtype=np.int64)
+    X0, V0 = np.zeros((G, E, mq)), np.zeros((G, E, mq))
+    for j in range(nc):
+        for w in range(2):
+            hit = ev_step[:, j, w] >= 0
+            start[hit, 2 * j + w] = ev_step[hit, j, w] + 1
+            X0[:, 2 * j + w] = ev_kx[:, j, w][..., qs]
+            V0[:, 2 * j + w] = ev_kv[:, j, w][..., qs]
+        eN, edN = e[qs] * Nq[:, 0, j], e[qs] * dNq[:, 0, j]
+        X0[:, 2 * nc + 3 * j], V0[:, 2 * nc + 3 * j + 1], V0[:, 2 * nc + 3 * j + 2] = eN, eN, edN
+    basis = np.concatenate([X0[:, 2 * nc:], V0[:, 2 * nc:]], axis=2).transpose(0, 2, 1)    # (G, 2 mq, 3 nc)
+    used = np.abs(basis).max(axis=1) > 0                                                 # (G, 3 nc)
+    start[:, 2 * nc:] = np.where(used, 0, -1)
+    pinv = np.linalg.pinv(basis) * used[:, :, None]     # a wheel off the bridge: amplitude 0
+    TW = np.zeros((G, T, E, C, nc))
+    TS = np.zeros((G, n_out, E, Ps.shape[0]))
+    _free_response_tables(c(cb[0, qs]), c(cb[1, qs]), c(cb[2, qs]), c(cb[3, qs]), Nq, dNq, start,
+                          X0, V0, c(Sq), c(Sqd), out_every, dampers, TW, TS)
+    if dampers:
+        Xq = np.zeros((G, T, nc, nc))
+        Xq[:, 1:] = np.einsum("gkji,i,gkli->gkjl", Nq[:, 1:], cb[11, qs], Nq[:, :-1])
+    else:
+        Xq = np.zeros((1, 1, 1, 1))
+    return (dyn, c(Nc[..., dyn]), c(dNc[..., dyn]), c(ev_kx[..., dyn]), c(ev_kv[..., dyn]),
+            Yq, TW, TS, Xq, c(basis), c(pinv))
+
+
+@njit(cache=True)
+def _free_response_tables(a11, a12, a21, a22, Nq, dNq, start, X0, V0, Sq, Sqd, out_every, dampers,
+                          TW, TS):
+    """Fill ``TW, TS`` of :func:`quasi_static_split`: each event's free response, (X0, V0) at
+    its step ``start`` (-1: none), propagated force-free (a11 .. a22), read by the wheels and
+    the sensors. Values below 1e-250 are flushed: a decayed vibration would go subnormal, whose
+    arithmetic is about 100 times slower."""
+    G, T, nc, mq = Nq.shape
+    S = Sq.shape[0]
+    x = np.empty(mq)
+    v = np.empty(mq)
+    for g in range(G):
+        for ev in range(start.shape[1]):
+            if start[g, ev] < 0:
+                continue
+            for i in range(mq):
+                x[i] = X0[g, ev, i]
+                v[i] = V0[g, ev, i]
+            for k in range(start[g, ev], T):
+                for l in range(nc):
+                    s0 = 0.0
+                    s1 = 0.0
+                    s2 = 0.0
+                    for i in range(mq):
+                        s0 += Nq[g, k, l, i] * x[i]
+                    TW[g, k, ev, 0, l] = s0
+                    if dampers:
+                        for i in range(mq):
+                            s1 += Nq[g, k, l, i] * v[i]
+                            s2 += dNq[g, k, l, i] * x[i]
+                        TW[g, k, ev, 1, l] = s1
+                        TW[g, k, ev, 2, l] = s2
+                if k % out_every == 0:
+                    o = k // out_every
+                    for s in range(S):
+                        acc = 0.0
+                        for i in range(mq):
+                            acc += Sq[s, i] * x[i] + Sqd[s, i] * v[i]
+                        TS[g, o, ev, s] = acc
+                for i in range(mq):
+                    xn = a11[i] * x[i] + a12[i] * v[i]
+                    vn = a21[i] * x[i] + a22[i] * v[i]
+                    if abs(xn) < 1e-250 and abs(vn) < 1e-250:
+                        xn = 0.0
+                        vn = 0.0
+                    x[i] = xn
+                    v[i] = vn
 
 
 def exact_version(nv_fixed: int, nc_fixed: int):

@@ -38,6 +38,10 @@ INTEGRATORS = ("exact", "newmark", "rk4")
 QUASI_STATIC_ABOVE = np.pi
 """``exact`` integrator: modes with omega h above this are treated as quasi-static plus free
 vibration (see :func:`vbident.integrate.modal_foh_coefficients`); np.inf: none."""
+QUASI_STATIC_SPLIT = True
+"""``exact`` integrator: move the quasi-static modes' work out of the kernel's time loop when a
+batch shares its geometry and those modes start at rest (:func:`vbident.integrate.quasi_static_split`;
+the same numbers to round-off, fewer operations). False: every mode in the loop."""
 ROAD_PHASE_PER_STEP = 0.15
 """``exact`` integrator, default substeps when an acceleration is measured: enough internal
 steps that the road's shortest wavelength under the fastest wheel advances by at most this
@@ -405,7 +409,9 @@ class Crossing:
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
             ev_step, ev_kx, ev_kv = self._kinks(geo, h, cb[8])
             pre = B_ >= integrate.PRECOMPUTE_PER_MEMBER * geo.N.shape[0]
-            E1, E2, E3 = self._products(geo, h, cb, bool(np.any(veh.c != 0))) if pre else (np.zeros((1, 1, 1, 1)),) * 3
+            dampers = bool(np.any(veh.c != 0))
+            E1, E2, E3 = self._products(geo, h, cb, dampers) if pre else (np.zeros((1, 1, 1, 1)),) * 3
+            split = self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers) if pre else None
             integrate.exact_kernel(
                 (self.omega, self.zeta, cb),
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv, axd),
@@ -414,7 +420,7 @@ class Crossing:
                 (c(q0), c(qd0), c(u0), v0, c(F0)),
                 (self.Ps, self.is_acc),
                 (substeps, n_int, accelerating, record_states),
-                (pre, E1, E2, E3),
+                (pre, E1, E2, E3, split),
                 *integrate.fixed_sizes(nv, veh.k.shape[1]),
                 (resp, forces, ust, ast))
         elif self.integrator == "newmark":
@@ -469,6 +475,15 @@ class Crossing:
         """:func:`vbident.integrate.contact_products` of a contact geometry and step."""
         return self._per_geometry("products", geo, (h, dampers), lambda: integrate.contact_products(
             geo.N, geo.dN, cb[9], cb[10], dampers))
+
+    def _split(self, geo: ContactGeometry, h: float, cb: np.ndarray, kinks: tuple, out_every: int,
+               dampers: bool):
+        """:func:`vbident.integrate.quasi_static_split` of a contact geometry and step (None when
+        no mode is quasi-static at this step, or ``QUASI_STATIC_SPLIT`` is off)."""
+        if not QUASI_STATIC_SPLIT:
+            return None
+        return self._per_geometry("split", geo, (h, out_every, dampers), lambda: integrate.quasi_static_split(
+            cb, geo.N, geo.dN, *kinks, self.Ps, self.is_acc, self.zeta, out_every, dampers))
 
     def geometry(self) -> ContactGeometry:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""
