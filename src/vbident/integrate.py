@@ -1109,7 +1109,7 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
         state0   = (xi0, xid0, u0, v0, F0init)
         sensors  = (Ps, is_acc)
         control  = (out_every, n_int, accelerating, record_states)
-        products = (pre, E1, E2, E3)
+        products = (pre, E1, E2, E3[, split])
         nv_fixed, nc_fixed: the vehicles' DOFs and wheels (a version of the kernel is compiled
                    for each pair, with them as constants; see :func:`fixed_sizes`), or 0, 0:
                    read from the arrays (one version for every size)
@@ -1125,6 +1125,10 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
     bridge only, come precomputed per geometry and step (:func:`contact_products`): E1 = N B1 N^T,
     E2 = N D1 N^T, E3 = N' B1 N^T, each (G, n_int+1, nc, nc) -- summed once per geometry instead
     of once per batch member; without (many distinct geometries) they are summed here.
+    ``split``, from :func:`quasi_static_split` (or None), moves the quasi-static modes out of the
+    time loop when ``pre`` and every member's free vibration at t = 0 is in its basis: the
+    compiled kernel then gets the modal arrays on the dynamic modes only, and ``quasi`` = (True,
+    Yq, TW, TS, Xq, amp0) with the tables; otherwise every mode runs in the loop.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
     """
     pre, E1, E2, E3, *rest = products
