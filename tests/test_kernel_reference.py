@@ -277,6 +277,7 @@ def test_exact_quasi_static_split_equals_the_reference(calls, modes_run, case):
     e = args[0][2][8]
     assert 10 <= np.sum(e > 0) < e.size                                     # quasi-static modes, and others
     assert modes_run == [np.sum(e == 0)]                                    # the split ran
+    assert args[6][4][1].shape[-1] == e.size                 # on the full rows (dynamic modes first)
     assert_agree(ours[:2], ref[:2])
     for a, b in zip(ours[2:], ref[2:]):     # vehicle DOFs: the trucks' roll on a beam is round-off
         assert np.abs(a - b).max() <= RTOL * np.abs(b).max()
@@ -284,6 +285,25 @@ def test_exact_quasi_static_split_equals_the_reference(calls, modes_run, case):
         assert (ours[1] == 0).any(axis=2).all()
     if "dampers" in case:
         assert args[6][4][8].shape[1:] == (args[1][0].shape[1], 4, 4)       # Xq: the dampers' term
+
+
+def test_exact_quasi_static_split_with_an_overdamped_mode_among_them(calls, modes_run):
+    """A mode damped beyond 1/sqrt(2) among the high ones is never quasi-static, so the dynamic
+    modes are not the first ones: the split then works on copies of the geometry's rows
+    (else on the full rows), with the same result."""
+    zeta = np.full(40, 0.02)
+    zeta[33] = 0.9
+    bridge = BeamBridge(**YY, modes=40, damping_ratio=tuple(zeta), bottom_fibre=0.5)
+    car = Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=27.78, x0=-3.0)
+    sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 10.0)]
+    crossing = Crossing(bridge, [car], sensors, iso8608_road(256e-6, seed=3), dt=1e-3, duration=0.8)
+    values = np.linspace(0.7, 1.3, 6)[:, None] * 5750.0
+    ours, ref, args = simulate_both(calls, crossing, values, [(0, "mass")])
+    e = args[0][2][8]
+    dyn = np.flatnonzero(e == 0)
+    assert 33 in dyn and dyn.size < 33 and modes_run == [dyn.size]
+    assert args[6][4][1].shape[-1] == dyn.size                              # copies on the dynamic modes
+    assert_agree(ours, ref)
 
 
 def test_exact_quasi_static_split_falls_back_on_a_free_vibration_it_cannot_hold(calls, modes_run):

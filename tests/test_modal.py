@@ -79,6 +79,36 @@ def test_plate_deck_bilinear_interpolation_is_exact_for_bilinear_fields(distort)
     assert deck.y_range == (0.0, 8.0) and not deck.is_line
 
 
+@pytest.mark.parametrize("order", ["as built", "corners rotated, elements shuffled"])
+def test_plate_deck_on_a_regular_grid_is_located_by_its_grid_lines(order):
+    """A deck meshed as a tensor grid of rectangles (an FE slab's) is located by searching its
+    grid lines; a distorted one is not a grid. Both ways give the same shapes and slopes (to
+    round-off) at random points, at the nodes, on the grid lines and at both supports."""
+    deck, _ = _plate(nx=12, ny=5, distort=0.0)
+    if order != "as built":
+        rng = np.random.default_rng(3)
+        q = np.roll(deck.quads, 1, axis=1)[rng.permutation(deck.quads.shape[0])]
+        deck = ModalBridge(deck.frequencies_hz, deck.damping_ratios, deck.x, deck.y, deck.shapes,
+                           deck.strain_shapes, q)
+    assert deck._grid() is not None
+    assert _plate(nx=12, ny=5, distort=0.25)[0]._grid() is None
+    rng = np.random.default_rng(1)
+    gx, gy = np.linspace(0, 12, 13), np.linspace(0, 8, 6)
+    px = np.concatenate([rng.uniform(0, 12, 300), np.repeat(gx, 6), [0.0, 12.0, 0.0, 12.0]])
+    py = np.concatenate([rng.uniform(0, 8, 300), np.tile(gy, 13), [0.0, 8.0, 3.3, 4.1]])
+    on_grid = [deck.shapes_at(px, py), deck.slopes_at(px, py), deck.strains_at(px, py)]
+    deck._cache.clear()
+    deck._cache["grid"] = None                                           # the k-d tree and Newton
+    by_tree = [deck.shapes_at(px, py), deck.slopes_at(px, py), deck.strains_at(px, py)]
+    interior = ~np.isin(px, gx)                     # on a grid line x the slope jumps: either side
+    for k, (a, b) in enumerate(zip(on_grid, by_tree)):
+        rows = interior if k == 1 else slice(None)
+        np.testing.assert_allclose(a[rows], b[rows], rtol=0, atol=1e-13)
+    with pytest.raises(ValueError, match="not on any deck element"):
+        ModalBridge(deck.frequencies_hz, deck.damping_ratios, deck.x, deck.y, deck.shapes,
+                    quads=deck.quads).shapes_at([6.0], [9.0])
+
+
 def test_plate_deck_slope_is_consistent_with_shape():
     deck, _ = _plate(nx=24, ny=8, distort=0.0)
     x = np.linspace(0.3, 11.7, 50)

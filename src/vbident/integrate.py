@@ -1165,14 +1165,17 @@ def _initial_amplitudes(state0, gidx, split):
     """Each member's initial free vibration of the quasi-static modes, (q0, q0') on them, as
     amplitudes of the split's initial basis (B, 3 nc), or None when some member's is not in it
     (then the kernel runs without the split)."""
-    dyn, basis, pinv = split[0], split[9], split[10]
+    dyn, basis = split[0], split[9]
     xi0, xid0 = state0[0], state0[1]
     qs = np.ones(xi0.shape[1], dtype=bool)
     qs[dyn] = False
     target = np.concatenate([xi0[:, qs], xid0[:, qs]], axis=1)          # (B, 2 mq)
-    if not np.any(target):
-        return np.zeros((xi0.shape[0], basis.shape[2]))
-    amp = np.einsum("bem,bm->be", pinv[gidx], target)
+    amp = np.zeros((xi0.shape[0], basis.shape[2]))
+    if not np.any(target):                          # the vehicles start off the bridge
+        return amp
+    for g in np.unique(gidx):                       # least squares, minimum norm (a wheel off the
+        rows = gidx == g                            # bridge: its basis columns are zero, amplitude 0)
+        amp[rows] = np.linalg.lstsq(basis[g], target[rows].T, rcond=None)[0].T
     residual = np.einsum("bme,be->bm", basis[gidx], amp) - target
     scale = np.abs(target).max(axis=1)
     if np.any(np.abs(residual).max(axis=1) > SPLIT_RESIDUAL * np.where(scale > 0, scale, 1.0)):
@@ -1203,10 +1206,11 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     the free parts too: q0 = e N0^T (F0 - Fs) (the force at t = 0 less the static one) and
     q0' = e (N0'^T V0 F0 + N0^T F0'), so 3 nc more events 2 nc + 3 j + (0, 1, 2) start at step 0
     from the basis (e N0_j, 0), (0, e N0_j), (0, e N0'_j); the kernel's dispatcher writes each
-    member's initial state in it (the pseudo-inverse ``pinv``) and runs without the split
+    member's initial state in it (least squares) and runs without the split
     when that leaves a residual (:data:`SPLIT_RESIDUAL`). Returns (dyn, Nd, dNd, kxd, kvd, Yq,
-    TW, TS, Xq, basis, pinv) with ``dyn`` the dynamic modes' indices and Nd, dNd, kxd, kvd the
-    geometry's arrays on them, or None when no mode is quasi-static. Exact: the kernel with the
+    TW, TS, Xq, basis) with ``dyn`` the dynamic modes' indices and Nd, dNd, kxd, kvd the
+    geometry's arrays on them (the full arrays when the dynamic modes come first: the kernel
+    reads only the first ``len(dyn)`` of each row), or None when no mode is quasi-static. Exact: the kernel with the
     split agrees with the reference to round-off (tests/test_kernel_reference.py).
     """
     e = cb[8]
@@ -1215,8 +1219,12 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
         return None
     dyn = np.flatnonzero(~qs)
     c = np.ascontiguousarray
-    G, T, nc, _ = Nc.shape
-    Nq, dNq = c(Nc[..., qs]), c(dNc[..., qs])
+    G, T, nc, m = Nc.shape
+    # the usual order, dynamic modes first: the kernel reads the first ones of the full rows and
+    # the tables the last ones (no copies); else both get copies
+    prefix = bool(np.all(dyn == np.arange(dyn.size)))
+    lo = dyn.size if prefix else 0
+    Nq, dNq = (Nc, dNc) if prefix else (c(Nc[..., qs]), c(dNc[..., qs]))
     Psq = Ps[:, qs]
     om2 = 1.0 / e[qs]                                   # omega^2 on these modes
     tzo = 2.0 * np.broadcast_to(zeta, e.shape)[qs] * np.sqrt(om2)
@@ -1224,10 +1232,10 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     Sqd = np.where(is_acc[:, None], -tzo * Psq, 0.0)
     Sp = np.where(is_acc[:, None], 0.0, e[qs] * Psq)    # accelerometers: no static acceleration
     n_out = (T - 1) // out_every + 1
-    Yq = c(np.einsum("si,goji->gosj", Sp, Nq[:, ::out_every]))
+    Yq = c(np.einsum("si,goji->gosj", Sp, Nq[:, ::out_every, :, lo:]))
     C = 3 if dampers else 1
     E = 5 * nc                                          # 2 nc kinks, 3 nc initial states
-    mq = Nq.shape[-1]
+    mq = int(np.sum(qs))
     start = np.full((G, E), -1, dtype=np.int64)
     X0, V0 = np.zeros((G, E, mq)), np.zeros((G, E, mq))
     for j in range(nc):
@@ -1236,33 +1244,34 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
             start[hit, 2 * j + w] = ev_step[hit, j, w] + 1
             X0[:, 2 * j + w] = ev_kx[:, j, w][..., qs]
             V0[:, 2 * j + w] = ev_kv[:, j, w][..., qs]
-        eN, edN = e[qs] * Nq[:, 0, j], e[qs] * dNq[:, 0, j]
+        eN, edN = e[qs] * Nq[:, 0, j, lo:], e[qs] * dNq[:, 0, j, lo:]
         X0[:, 2 * nc + 3 * j], V0[:, 2 * nc + 3 * j + 1], V0[:, 2 * nc + 3 * j + 2] = eN, eN, edN
     basis = np.concatenate([X0[:, 2 * nc:], V0[:, 2 * nc:]], axis=2).transpose(0, 2, 1)    # (G, 2 mq, 3 nc)
-    used = np.abs(basis).max(axis=1) > 0                                                 # (G, 3 nc)
-    start[:, 2 * nc:] = np.where(used, 0, -1)
-    pinv = np.linalg.pinv(basis) * used[:, :, None]     # a wheel off the bridge: amplitude 0
+    start[:, 2 * nc:] = np.where(np.abs(basis).max(axis=1) > 0, 0, -1)   # a wheel off the bridge: none
     TW = np.zeros((G, T, E, C, nc))
     TS = np.zeros((G, n_out, E, Ps.shape[0]))
-    _free_response_tables(c(cb[0, qs]), c(cb[1, qs]), c(cb[2, qs]), c(cb[3, qs]), Nq, dNq, start,
+    _free_response_tables(c(cb[0, qs]), c(cb[1, qs]), c(cb[2, qs]), c(cb[3, qs]), Nq, dNq, lo, start,
                           X0, V0, c(Sq), c(Sqd), out_every, dampers, TW, TS)
     if dampers:
         Xq = np.zeros((G, T, nc, nc))
-        Xq[:, 1:] = np.einsum("gkji,i,gkli->gkjl", Nq[:, 1:], cb[11, qs], Nq[:, :-1])
+        Xq[:, 1:] = np.einsum("gkji,i,gkli->gkjl", Nq[:, 1:, :, lo:], cb[11, qs], Nq[:, :-1, :, lo:])
     else:
         Xq = np.zeros((1, 1, 1, 1))
+    if prefix:
+        return dyn, Nc, dNc, ev_kx, ev_kv, Yq, TW, TS, Xq, c(basis)
     return (dyn, c(Nc[..., dyn]), c(dNc[..., dyn]), c(ev_kx[..., dyn]), c(ev_kv[..., dyn]),
-            Yq, TW, TS, Xq, c(basis), c(pinv))
+            Yq, TW, TS, Xq, c(basis))
 
 
 @njit(cache=True)
-def _free_response_tables(a11, a12, a21, a22, Nq, dNq, start, X0, V0, Sq, Sqd, out_every, dampers,
+def _free_response_tables(a11, a12, a21, a22, Nq, dNq, lo, start, X0, V0, Sq, Sqd, out_every, dampers,
                           TW, TS):
     """Fill ``TW, TS`` of :func:`quasi_static_split`: each event's free response, (X0, V0) at
     its step ``start`` (-1: none), propagated force-free (a11 .. a22), read by the wheels and
-    the sensors. Values below 1e-250 are flushed: a decayed vibration would go subnormal, whose
+    the sensors; the modes are ``Nq[..., lo:lo + mq]``. Values below 1e-250 are flushed: a decayed vibration would go subnormal, whose
     arithmetic is about 100 times slower."""
-    G, T, nc, mq = Nq.shape
+    G, T, nc, _ = Nq.shape
+    mq = a11.shape[0]
     S = Sq.shape[0]
     x = np.empty(mq)
     v = np.empty(mq)
@@ -1279,12 +1288,12 @@ def _free_response_tables(a11, a12, a21, a22, Nq, dNq, start, X0, V0, Sq, Sqd, o
                     s1 = 0.0
                     s2 = 0.0
                     for i in range(mq):
-                        s0 += Nq[g, k, l, i] * x[i]
+                        s0 += Nq[g, k, l, lo + i] * x[i]
                     TW[g, k, ev, 0, l] = s0
                     if dampers:
                         for i in range(mq):
-                            s1 += Nq[g, k, l, i] * v[i]
-                            s2 += dNq[g, k, l, i] * x[i]
+                            s1 += Nq[g, k, l, lo + i] * v[i]
+                            s2 += dNq[g, k, l, lo + i] * x[i]
                         TW[g, k, ev, 1, l] = s1
                         TW[g, k, ev, 2, l] = s2
                 if k % out_every == 0:

@@ -257,6 +257,47 @@ class ModalBridge:
         """Element, node indices, bilinear weights and their x-derivatives for points on a plate
         deck. Returns (nodes (P,4), w (P,4), dwdx (P,4)); rows of points off the deck
         (x outside the deck's x range) are zero."""
+        key = (x.tobytes(), y.tobytes())               # shapes and slopes at the same points:
+        last = self._cache.get("located")              # located once (contact_geometry asks both)
+        if last is not None and last[0] == key:
+            return last[1]
+        located = self._locate_points(x, y)
+        self._cache["located"] = (key, located)
+        return located
+
+    def _grid(self):
+        """The deck's elements as a tensor grid of axis-aligned rectangles, when they are one
+        (an FE slab's or girder deck's regular mesh): (grid x, grid y, element of each cell
+        (nx, ny), each element's corner signs along x and y (k, 4)); else None."""
+        if "grid" in self._cache:
+            return self._cache["grid"]
+        q = self.quads
+        xe, ye = self.x[q], self.y[q]
+        gx, gy = np.unique(xe), np.unique(ye)
+        grid = None
+        if gx.size >= 2 and gy.size >= 2 and (gx.size - 1) * (gy.size - 1) == q.shape[0]:
+            ix = np.searchsorted(gx, xe.min(1))
+            iy = np.searchsorted(gy, ye.min(1))
+            right, top = xe == gx[np.minimum(ix + 1, gx.size - 1)][:, None], ye == gy[np.minimum(iy + 1, gy.size - 1)][:, None]
+            left, bottom = xe == gx[ix][:, None], ye == gy[iy][:, None]
+            # every corner on the cell's own grid lines, two of each kind, each cell one element
+            corners = ((left | right).all(1) & (bottom | top).all(1) & (left.sum(1) == 2) & (bottom.sum(1) == 2)
+                       & (ix < gx.size - 1) & (iy < gy.size - 1))
+            if corners.all():
+                cell = np.full((gx.size - 1, gy.size - 1), -1, dtype=np.int64)
+                cell[ix, iy] = np.arange(q.shape[0])
+                if (cell >= 0).all():
+                    grid = (gx, gy, cell, np.where(right, 1.0, -1.0), np.where(top, 1.0, -1.0))
+        self._cache["grid"] = grid
+        return grid
+
+    def _locate_points(self, x: np.ndarray, y: np.ndarray):
+        """:meth:`_locate` without its one-entry cache: on a regular grid of rectangles by
+        searching the grid lines, else through a k-d tree of the element centres and a Newton
+        inverse of each candidate's bilinear map."""
+        grid = self._grid()
+        if grid is not None:
+            return self._locate_on_grid(x, y, grid)
         q = self.quads
         xe, ye = self.x[q], self.y[q]                  # (k, 4)
         if "tree" not in self._cache:
@@ -322,6 +363,35 @@ class ModalBridge:
         if not found.all():
             bad = idx_on[~found][0]
             raise ValueError(f"point (x={x[bad]:.4g}, y={y[bad]:.4g}) is not on any deck element")
+        return nodes, w, dwdx
+
+    def _locate_on_grid(self, x: np.ndarray, y: np.ndarray, grid):
+        """:meth:`_locate_points` on a tensor grid of rectangles: the same bilinear weights,
+        ``N_a = (1 + sx_a s)(1 + sy_a t) / 4`` with s, t in [-1, 1] across the cell."""
+        gx, gy, cell, sx, sy = grid
+        P = x.size
+        nodes = np.zeros((P, 4), dtype=np.int64)
+        w = np.zeros((P, 4))
+        dwdx = np.zeros((P, 4))
+        on = np.flatnonzero((x >= self.x_start) & (x <= self.x_end))
+        if on.size == 0:
+            return nodes, w, dwdx
+        xp, yp = x[on], y[on]
+        tol = 1e-9 * max(1.0, float(gy[-1] - gy[0]))
+        off = (yp < gy[0] - tol) | (yp > gy[-1] + tol)
+        if off.any():
+            bad = on[np.flatnonzero(off)[0]]
+            raise ValueError(f"point (x={x[bad]:.4g}, y={y[bad]:.4g}) is not on any deck element")
+        i = np.clip(np.searchsorted(gx, xp, side="right") - 1, 0, gx.size - 2)
+        j = np.clip(np.searchsorted(gy, yp, side="right") - 1, 0, gy.size - 2)
+        el = cell[i, j]
+        dx, dy = gx[i + 1] - gx[i], gy[j + 1] - gy[j]
+        s = 2.0 * (xp - gx[i]) / dx - 1.0
+        t = 2.0 * (yp - gy[j]) / dy - 1.0
+        ex, ey = sx[el], sy[el]
+        nodes[on] = self.quads[el]
+        w[on] = 0.25 * (1 + ex * s[:, None]) * (1 + ey * t[:, None])
+        dwdx[on] = 0.25 * ex * (1 + ey * t[:, None]) * (2.0 / dx)[:, None]
         return nodes, w, dwdx
 
     def _evaluate(self, x, y, what: str) -> np.ndarray:
