@@ -34,6 +34,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 
@@ -421,7 +422,10 @@ class ModalBridge:
             if self.strain_shapes is None:
                 raise ValueError("this bridge has no strain shapes")
             src, wt = self.strain_shapes, w
-        return np.einsum("pa,pam->pm", wt, src[nodes])
+        # the four nodes' weights as a sparse (points, nodes) matrix: no (points, 4, modes) gather
+        P = x.size
+        weights = csr_matrix((wt.ravel(), nodes.ravel(), np.arange(0, 4 * P + 1, 4)), shape=(P, src.shape[0]))
+        return np.asarray(weights @ src)
 
     def shapes_at(self, x, y) -> np.ndarray:
         """Mode shapes ``Phi_i(x, y)`` (vertical, positive up) at points, shape (points, modes);
