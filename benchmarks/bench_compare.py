@@ -1,7 +1,8 @@
 """Two revisions of vbident side by side in one run: simulator throughput (prints a table; not
 a test).
 
-    python benchmarks/bench_compare.py [REV_BEFORE] [REV_AFTER] [--repeat N] [--threads 1,2] [--cases sdof,truck]
+    python benchmarks/bench_compare.py [REV_BEFORE] [REV_AFTER] [--repeat N] [--rounds R] [--threads 1,2]
+                                       [--cases sdof,truck]
 
 REV_BEFORE defaults to the commit where issue 16's second session started (367d2ea), REV_AFTER
 to the working tree. Each revision's ``src`` is exported with ``git archive`` into a temporary
@@ -11,7 +12,10 @@ the best of the repeats. Cases: issue 16's, those of ``bench_kernel.case`` (batc
 modes of the Yang & Yau section, 2 % damping, 1 s at 1 ms, a displacement, an acceleration and a
 strain sensor) -- the SDOF, the paper's two-axle truck, and the truck with tyre dampers -- on 1
 and 2 numba threads. The first
-call of each subprocess compiles or loads the cached kernels and is not timed.
+call of each subprocess compiles or loads the cached kernels and is not timed. ``--rounds``: how
+many fresh processes per revision and cell (alternating; default 2). The machine's measured peak
+(a float64 matrix product on both cores) is printed before and after: the shared machine's speed
+varies, by up to 2x within minutes on 2026-12-19, so compare the revisions within one run.
 """
 
 from __future__ import annotations
@@ -70,6 +74,7 @@ def main() -> None:
         return value
 
     repeat = int(option("--repeat", 3))
+    rounds = int(option("--rounds", 2))
     thread_counts = [int(t) for t in option("--threads", "1,2").split(",")]
     cases = option("--cases", "sdof,truck,truck + tyre dampers").split(",")
     before = args[0] if args else DEFAULT_BEFORE
@@ -78,13 +83,14 @@ def main() -> None:
         srcs = {"before": export(before, Path(tmp)), "after": export(after, Path(tmp))}
         print(f"# exact kernel, {os.cpu_count()} cores; before = {before}, after = {after or 'working tree'}; "
               f"batch 200, 50 modes, 1 s at 1 ms, 3 sensors; best of {repeat} (each a fresh process)")
+        print(f"# the machine's peak now: {peak_gflops():.0f} GFLOP/s (float64 matrix product, both cores)")
         print("| case | threads | before: sims/s (kernel ms / call ms) | after: sims/s (kernel ms / call ms) | "
               "after / before |")
         print("|---|---|---|---|---|")
         for case in cases:
             for threads in thread_counts:
                 best = {}
-                for _ in range(2):                       # alternate the revisions
+                for _ in range(rounds):                  # alternate the revisions
                     for k, src in srcs.items():
                         r = measure(src, case, threads, repeat)
                         if k not in best or r["call"] < best[k]["call"]:
@@ -93,6 +99,15 @@ def main() -> None:
                          for k in ("before", "after")]
                 print(f"| {case} | {threads} | {cells[0]} | {cells[1]} | "
                       f"{best['before']['call'] / best['after']['call']:.2f} |", flush=True)
+        print(f"# the machine's peak now: {peak_gflops():.0f} GFLOP/s")
+
+
+def peak_gflops() -> float:
+    """bench_performance's measure of the machine's peak, in a fresh process (BLAS on all cores)."""
+    code = "import sys; sys.path.insert(0, sys.argv[1]); from bench_performance import peak_gflops; print(peak_gflops())"
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "benchmarks")], check=True, capture_output=True,
+                         text=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 if __name__ == "__main__":
