@@ -277,7 +277,7 @@ def test_exact_quasi_static_split_equals_the_reference(calls, modes_run, case):
     e = args[0][2][8]
     assert 10 <= np.sum(e > 0) < e.size                                     # quasi-static modes, and others
     assert modes_run == [np.sum(e == 0)]                                    # the split ran
-    assert args[6][4][1].shape[-1] == e.size                 # on the full rows (dynamic modes first)
+    assert args[6][4][1].shape[-1] == np.sum(e == 0)         # the kernel's rows: the dynamic modes
     assert_agree(ours[:2], ref[:2])
     for a, b in zip(ours[2:], ref[2:]):     # vehicle DOFs: the trucks' roll on a beam is round-off
         assert np.abs(a - b).max() <= RTOL * np.abs(b).max()

@@ -1165,17 +1165,22 @@ def _initial_amplitudes(state0, gidx, split):
     """Each member's initial free vibration of the quasi-static modes, (q0, q0') on them, as
     amplitudes of the split's initial basis (B, 3 nc), or None when some member's is not in it
     (then the kernel runs without the split)."""
-    dyn, basis = split[0], split[9]
+    dyn, basis, lazy = split[0], split[9], split[10]
     xi0, xid0 = state0[0], state0[1]
     qs = np.ones(xi0.shape[1], dtype=bool)
     qs[dyn] = False
     target = np.concatenate([xi0[:, qs], xid0[:, qs]], axis=1)          # (B, 2 mq)
-    amp = np.zeros((xi0.shape[0], basis.shape[2]))
     if not np.any(target):                          # the vehicles start off the bridge
-        return amp
-    for g in np.unique(gidx):                       # least squares, minimum norm (a wheel off the
-        rows = gidx == g                            # bridge: its basis columns are zero, amplitude 0)
-        amp[rows] = np.linalg.lstsq(basis[g], target[rows].T, rcond=None)[0].T
+        return np.zeros((xi0.shape[0], basis.shape[2]))
+    # least squares, minimum norm (a wheel off the bridge: its basis columns are zero, amplitude
+    # 0) through the basis' pseudo-inverse, made once per geometry; the per-call products are
+    # einsum's own loops, not BLAS: a threaded BLAS call here leaves its threads spinning on the
+    # cores for a while after it returns, and the kernel's threads then share them (measured:
+    # the SDOF benchmark's call took 20 ms on two threads instead of 10)
+    if "pinv" not in lazy:
+        used = np.abs(basis).max(axis=1) > 0
+        lazy["pinv"] = np.linalg.pinv(basis) * used[:, :, None]
+    amp = np.einsum("bem,bm->be", lazy["pinv"][gidx], target)
     residual = np.einsum("bme,be->bm", basis[gidx], amp) - target
     scale = np.abs(target).max(axis=1)
     if np.any(np.abs(residual).max(axis=1) > SPLIT_RESIDUAL * np.where(scale > 0, scale, 1.0)):
@@ -1206,11 +1211,11 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     the free parts too: q0 = e N0^T (F0 - Fs) (the force at t = 0 less the static one) and
     q0' = e (N0'^T V0 F0 + N0^T F0'), so 3 nc more events 2 nc + 3 j + (0, 1, 2) start at step 0
     from the basis (e N0_j, 0), (0, e N0_j), (0, e N0'_j); the kernel's dispatcher writes each
-    member's initial state in it (least squares) and runs without the split
+    member's initial state in it (least squares; ``lazy`` keeps the basis' pseudo-inverse once
+    made) and runs without the split
     when that leaves a residual (:data:`SPLIT_RESIDUAL`). Returns (dyn, Nd, dNd, kxd, kvd, Yq,
-    TW, TS, Xq, basis) with ``dyn`` the dynamic modes' indices and Nd, dNd, kxd, kvd the
-    geometry's arrays on them (the full arrays when the dynamic modes come first: the kernel
-    reads only the first ``len(dyn)`` of each row), or None when no mode is quasi-static. Exact: the kernel with the
+    TW, TS, Xq, basis, lazy) with ``dyn`` the dynamic modes' indices and Nd, dNd, kxd, kvd the
+    geometry's arrays on them (contiguous copies), or None when no mode is quasi-static. Exact: the kernel with the
     split agrees with the reference to round-off (tests/test_kernel_reference.py).
     """
     e = cb[8]
@@ -1220,8 +1225,8 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     dyn = np.flatnonzero(~qs)
     c = np.ascontiguousarray
     G, T, nc, m = Nc.shape
-    # the usual order, dynamic modes first: the kernel reads the first ones of the full rows and
-    # the tables the last ones (no copies); else both get copies
+    # the usual order, dynamic modes first: the tables read the last ones of the full rows in
+    # place; else they get copies
     prefix = bool(np.all(dyn == np.arange(dyn.size)))
     lo = dyn.size if prefix else 0
     Nq, dNq = (Nc, dNc) if prefix else (c(Nc[..., qs]), c(dNc[..., qs]))
@@ -1257,10 +1262,12 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
         Xq[:, 1:] = np.einsum("gkji,i,gkli->gkjl", Nq[:, 1:, :, lo:], cb[11, qs], Nq[:, :-1, :, lo:])
     else:
         Xq = np.zeros((1, 1, 1, 1))
-    if prefix:
-        return dyn, Nc, dNc, ev_kx, ev_kv, Yq, TW, TS, Xq, c(basis)
-    return (dyn, c(Nc[..., dyn]), c(dNc[..., dyn]), c(ev_kx[..., dyn]), c(ev_kv[..., dyn]),
-            Yq, TW, TS, Xq, c(basis))
+    # the kernel gets contiguous copies on the dynamic modes: its time loop walks through these
+    # rows for every member, and the full ones (5x longer on the benchmark's beam) fall out of
+    # the core's cache: the truck ran 2x slower on two threads reading the full rows in place
+    d = slice(0, dyn.size) if prefix else dyn
+    return (dyn, c(Nc[..., d]), c(dNc[..., d]), c(ev_kx[..., d]), c(ev_kv[..., d]),
+            Yq, TW, TS, Xq, c(basis), {})
 
 
 @njit(cache=True)
