@@ -56,34 +56,13 @@ def test_scenarios_asking_for_unbounded_work_are_refused_by_a_budget_or_accepted
     _check("scenario", rng, budget=True)
 
 
+@pytest.mark.parametrize("kind", ["measured", "modal_npz", "modal_csv", "event", "profile"])
 @settings(FUZZ, max_examples=200)
-@given(st.randoms(use_true_random=False))
-def test_measured_csv_files(rng):
-    _check("measured", rng)
-
-
-@settings(FUZZ, max_examples=200)
-@given(st.randoms(use_true_random=False))
-def test_modal_npz_files(rng):
-    _check("modal_npz", rng)
-
-
-@settings(FUZZ, max_examples=200)
-@given(st.randoms(use_true_random=False))
-def test_modal_csv_files(rng):
-    _check("modal_csv", rng)
-
-
-@settings(FUZZ, max_examples=200)
-@given(st.randoms(use_true_random=False))
-def test_event_files(rng):
-    _check("event", rng)
-
-
-@settings(FUZZ, max_examples=200)
-@given(st.randoms(use_true_random=False))
-def test_road_and_speed_profiles(rng):
-    _check("profile", rng)
+@given(rng=st.randoms(use_true_random=False))
+def test_data_files(kind, rng):
+    """200 inputs of each other kind: measured CSVs, modal .npz files, the modal CSV layout,
+    event files, road and speed profiles."""
+    _check(kind, rng)
 
 
 # ---------------------------------------------------------------------------- the key is named

@@ -43,6 +43,13 @@ def _fe_children(pid: int) -> list[psutil.Process]:
     return out
 
 
+def _expect_gone(family: list, what: str) -> None:
+    """Every process of ``family`` ends within GONE_WITHIN_S (of one another) after ``what``."""
+    deadline = time.time() + GONE_WITHIN_S
+    for p in family:
+        assert _gone(p, max(0.1, deadline - time.time())), f"{p} outlived {what}"
+
+
 def _gone(proc: psutil.Process, timeout: float) -> bool:
     try:
         proc.wait(timeout=timeout)
@@ -139,9 +146,7 @@ def test_a_separate_clusters_processes_end_with_their_parent(tmp_path):
     finally:
         proc.kill()
         proc.wait(timeout=10)
-    deadline = time.time() + GONE_WITHIN_S
-    for p in family:
-        assert _gone(p, max(0.1, deadline - time.time())), f"{p} outlived the process that started the cluster"
+    _expect_gone(family, "the process that started the cluster")
 
 
 def test_the_monitors_local_cluster_workers_end_with_the_driver(tmp_path):
@@ -162,6 +167,4 @@ def test_the_monitors_local_cluster_workers_end_with_the_driver(tmp_path):
     finally:
         proc.kill()
         proc.wait(timeout=10)
-    deadline = time.time() + GONE_WITHIN_S
-    for p in family:
-        assert _gone(p, max(0.1, deadline - time.time())), f"{p} outlived the monitor's driver"
+    _expect_gone(family, "the monitor's driver")

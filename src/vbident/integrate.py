@@ -762,25 +762,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
         B1 = cb[9].copy()
         D1 = cb[10].copy()
         eh = cb[11].copy()
-        tzo = 2.0 * zeta * omega
-        om2 = omega * omega
-        pw = 1.0 - e * om2                              # 0 on quasi-static modes, else 1
-        # sensor rows on the state (q, q', p): displacement and strain read xi = q + e p, accelerometers
-        # Eq. 8, 21 at the output time, xi'' = pw p - 2 zeta omega q' - omega^2 q (pw = 0 on the
-        # quasi-static modes, whose forced part has no acceleration)
-        Sq = np.empty((S, m))
-        Sqd = np.empty((S, m))
-        Sp = np.empty((S, m))
-        for s in range(S):
-            for i in range(m):
-                if is_acc[s]:
-                    Sq[s, i] = -om2[i] * Ps[s, i]
-                    Sqd[s, i] = -tzo[i] * Ps[s, i]
-                    Sp[s, i] = pw[i] * Ps[s, i]
-                else:
-                    Sq[s, i] = Ps[s, i]
-                    Sqd[s, i] = 0.0
-                    Sp[s, i] = e[i] * Ps[s, i]
+        Sq, Sqd, Sp = _sensor_state_rows(Ps, is_acc, omega, zeta, e)
         # with one geometry for many members (pre), the sensors' p terms too: p = -N^T F, so
         # Sp p = -sum_j F_j Y_j with Y_j = Sp N_j^T per geometry and output time, summed once here
         n_out = resp.shape[2]                       # output times 0, out_every, 2 out_every, ...
@@ -1230,12 +1212,8 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     prefix = bool(np.all(dyn == np.arange(dyn.size)))
     lo = dyn.size if prefix else 0
     Nq, dNq = (Nc, dNc) if prefix else (c(Nc[..., qs]), c(dNc[..., qs]))
-    Psq = Ps[:, qs]
-    om2 = 1.0 / e[qs]                                   # omega^2 on these modes
-    tzo = 2.0 * np.broadcast_to(zeta, e.shape)[qs] * np.sqrt(om2)
-    Sq = np.where(is_acc[:, None], -om2 * Psq, Psq)
-    Sqd = np.where(is_acc[:, None], -tzo * Psq, 0.0)
-    Sp = np.where(is_acc[:, None], 0.0, e[qs] * Psq)    # accelerometers: no static acceleration
+    Sq, Sqd, Sp = _sensor_state_rows(c(Ps[:, qs]), is_acc, np.sqrt(1.0 / e[qs]),     # omega on these
+                                     c(np.broadcast_to(zeta, e.shape)[qs]), c(e[qs]))
     n_out = (T - 1) // out_every + 1
     Yq = c(np.einsum("si,goji->gosj", Sp, Nq[:, ::out_every, :, lo:]))
     C = 3 if dampers else 1
@@ -1256,7 +1234,7 @@ def quasi_static_split(cb, Nc, dNc, ev_step, ev_kx, ev_kv, Ps, is_acc, zeta, out
     TW = np.zeros((G, T, E, C, nc))
     TS = np.zeros((G, n_out, E, Ps.shape[0]))
     _free_response_tables(c(cb[0, qs]), c(cb[1, qs]), c(cb[2, qs]), c(cb[3, qs]), Nq, dNq, lo, start,
-                          X0, V0, c(Sq), c(Sqd), out_every, dampers, TW, TS)
+                          X0, V0, Sq, Sqd, out_every, dampers, TW, TS)
     if dampers:
         Xq = np.zeros((G, T, nc, nc))
         Xq[:, 1:] = np.einsum("gkji,i,gkli->gkjl", Nq[:, 1:, :, lo:], cb[11, qs], Nq[:, :-1, :, lo:])
@@ -1327,6 +1305,29 @@ def exact_version(nv_fixed: int, nc_fixed: int):
     if key not in _EXACT_KERNELS:
         _EXACT_KERNELS[key] = _exact_kernel_with(*key)
     return _EXACT_KERNELS[key]
+
+
+@njit(cache=True, inline="always")
+def _sensor_state_rows(Ps, is_acc, omega, zeta, e):
+    """The sensors' rows on the modal state (q, q', p), each (S, m): displacement and strain
+    sensors read xi = q + e p; accelerometers Eq. 8, 21 at the output time,
+    xi'' = pw p - 2 zeta omega q' - omega^2 q with pw = 1 - e omega^2 (0 on the quasi-static modes,
+    whose forced part has no acceleration)."""
+    S, m = Ps.shape
+    Sq = np.empty((S, m))
+    Sqd = np.empty((S, m))
+    Sp = np.empty((S, m))
+    for s in range(S):
+        for i in range(m):
+            if is_acc[s]:
+                Sq[s, i] = -omega[i] * omega[i] * Ps[s, i]
+                Sqd[s, i] = -2.0 * zeta[i] * omega[i] * Ps[s, i]
+                Sp[s, i] = (1.0 - e[i] * omega[i] * omega[i]) * Ps[s, i]
+            else:
+                Sq[s, i] = Ps[s, i]
+                Sqd[s, i] = 0.0
+                Sp[s, i] = e[i] * Ps[s, i]
+    return Sq, Sqd, Sp
 
 
 @njit(cache=True, inline="always")
