@@ -316,7 +316,7 @@ def main() -> None:
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     n = int(args[0]) if args else 200
     text = scenario_text(sys.argv)
-    rows, fails, t_gen, t_run, counts = [], [], 0.0, 0.0, {}
+    rows, fails, t_gen, t_run, counts, busy, sims = [], [], 0.0, 0.0, {}, 0.0, 0
     workers = next((int(a.split("=", 1)[1]) for a in sys.argv if a.startswith("--workers=")), None)
     remote = SeparateCluster(workers or 2) if "--scheduler" in sys.argv else contextlib.nullcontext()
     with tempfile.TemporaryDirectory() as tmp, remote as cluster:
@@ -351,11 +351,15 @@ def main() -> None:
             with Store(root / "r.sqlite") as s:
                 rows += [dict(r) for r in s.rows("SELECT * FROM vehicles")]
                 fails += [dict(r) for r in s.rows("SELECT error FROM events WHERE status='failed'")]
+                done = s.rows("SELECT elapsed_s, evaluations FROM events")
+                busy += sum(r["elapsed_s"] or 0.0 for r in done)
+                sims += sum(r["evaluations"] or 0 for r in done)
     n_w = workers or 2
     mode = (f"separate scheduler + {n_w} worker processes" if cluster is not None
             else f"local cluster, {workers or 'one per core'} worker(s)")
     print(f"{n} events generated in {t_gen:.0f} s; monitor ({mode}): {counts} in {t_run:.0f} s "
-          f"= {60 * n / t_run:.1f} events/min on 2 cores")
+          f"= {60 * n / t_run:.1f} events/min on 2 cores; {sims:,} simulations; the events' own time {busy:.0f} s "
+          f"({busy / n:.2f} s per event, {60 * n * n_w / busy:.1f} events/min if nothing else took time)")
     if fails:
         print("failures:", fails[:3])
 

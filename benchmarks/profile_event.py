@@ -76,7 +76,7 @@ def main() -> None:
     rest = total - sum(spent.values())
     print(f"| the rest (Python bookkeeping, numpy set-up) | {rest:.2f} | {100 * rest / total:.0f} % |")
     if "--top" in sys.argv:
-        pstats.Stats(prof).sort_stats("tottime").print_stats(int(os.environ.get("TOPN", "15")))
+        pstats.Stats(prof).sort_stats(os.environ.get("SORT", "tottime")).print_stats(int(os.environ.get("TOPN", "15")))
 
 
 if __name__ == "__main__":

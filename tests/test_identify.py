@@ -234,6 +234,27 @@ def test_noise_target_stops_the_search_at_the_records_noise(slab):
         Settings(noise_target=1.1, continuation=(5.0,))
 
 
+def test_polish_tolerance_ends_the_round_off_tail_on_noisy_records(slab):
+    """polish_tolerance: the polish stops when an accepted step lowers the objective by less than
+    that fraction of it. On a noisy record the optimum sits at the noise level, and a tolerance
+    of 1e-8 ends the polish with fewer simulations than round-off (1e-14), at the same optimum
+    to a small fraction of a standard deviation (sqrt(1e-8 n) ~ 0.3 % of one for n = 1201)."""
+    cr = sdof_crossing(slab)
+    measured = add_noise(cr.simulate().responses[0, [0]], 0.03, seed=2)
+    start = [Parameter(0, n, 0.5 * v, 2 * v, initial=0.8 * v, true=v) for n, v in SDOF.items()]
+    runs = {tol: identify(cr, start, ["S5_d"], measured, Settings(seed=1, local_start=True, polish_tolerance=tol))
+            for tol in (1e-14, 1e-8)}
+    tight, loose = runs[1e-14], runs[1e-8]
+    assert loose.settings.polish_tolerance == 1e-8                    # recorded
+    assert loose.evaluations < tight.evaluations, (loose.evaluations, tight.evaluations)
+    assert loose.objective <= tight.objective * (1 + 1e-6)
+    for a, b in zip(loose.parameters, tight.parameters):
+        assert abs(a.value - b.value) < 0.05 * b.std, (a.name, a.value, b.value, b.std)
+    for bad in (0.0, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="polish_tolerance must be in"):
+            Settings(polish_tolerance=bad)
+
+
 def test_log_space_rule_and_transform():
     p = Parameter(0, "mass", 500.0, 50000.0)
     assert p.log                                             # two decades: log space

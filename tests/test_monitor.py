@@ -309,28 +309,34 @@ def test_bwim_seed_gives_the_template_that_gross_weight():
 
 def test_event_settings_polish_the_bwim_seed_first_and_stop_at_the_noise():
     from vbident.identify import Settings
-    from vbident.monitor.run import NOISE_TARGET, event_settings
+    from vbident.monitor.run import NOISE_TARGET, POLISH_TOLERANCE, event_settings
     st = Settings(population=20, generations=15, restarts=4)
     both = event_settings(st, seeded=True, static=True)
     assert both.local_start and both.noise_target == NOISE_TARGET and both.restarts == 4
+    assert both.polish_tolerance == POLISH_TOLERANCE > st.polish_tolerance     # no round-off tail
     assert not event_settings(st, seeded=False, static=True).local_start          # no B-WIM seed: search
     assert event_settings(st, seeded=True, static=False).noise_target == 0.0     # an acceleration channel
     assert not event_settings(Settings(polish=False), seeded=True, static=True).local_start
-    kept = event_settings(st, seeded=True, static=True, given={"local_start", "noise_target"})
+    kept = event_settings(st, seeded=True, static=True, given={"local_start", "noise_target", "polish_tolerance"})
     assert not kept.local_start and kept.noise_target == 0.0                     # the scenario's own choice
+    assert kept.polish_tolerance == st.polish_tolerance
 
 
 def test_the_scenario_can_set_the_local_start_and_the_noise_target(tmp_path):
     from vbident.errors import ScenarioError
     from vbident.scenario import load_scenario
     base = Path(vbident.__file__).parent / "examples" / "paper_identify.toml"
-    text = base.read_text().replace("[identify]\n", "[identify]\nlocal_start = true\nnoise_target = 1.2\n", 1)
+    text = base.read_text().replace("[identify]\n", "[identify]\nlocal_start = true\nnoise_target = 1.2\n"
+                                      "polish_tolerance = 1e-6\n", 1)
     (tmp_path / "s.toml").write_text(text)
-    st = load_scenario(tmp_path / "s.toml").identification.settings()
-    assert st.local_start and st.noise_target == 1.2
-    (tmp_path / "bad.toml").write_text(text.replace("noise_target = 1.2", "noise_target = -1"))
-    with pytest.raises(ScenarioError, match="noise_target"):
-        load_scenario(tmp_path / "bad.toml")
+    built = load_scenario(tmp_path / "s.toml").identification
+    st = built.settings()
+    assert st.local_start and st.noise_target == 1.2 and st.polish_tolerance == 1e-6
+    assert "polish_tolerance" in built.keys_given                                # the monitor keeps it
+    for key, bad in (("noise_target = 1.2", "noise_target = -1"), ("polish_tolerance = 1e-6", "polish_tolerance = 2")):
+        (tmp_path / "bad.toml").write_text(text.replace(key, bad))
+        with pytest.raises(ScenarioError, match=bad.split(" ")[0]):
+            load_scenario(tmp_path / "bad.toml")
 
 
 def test_seeded_local_start_costs_fewer_simulations_for_the_same_weights(site, monkeypatch):

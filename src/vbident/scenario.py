@@ -430,6 +430,7 @@ class IdentifySpec(_Section):
     target: NonNegFloat | None = None
     polish: bool | None = None
     polish_iterations: PosInt | None = None
+    polish_tolerance: Annotated[float, Field(gt=0, lt=1)] | None = None
     initial_spread: Annotated[float, Field(gt=0, allow_inf_nan=True)] | None = None   # inf: Latin hypercube
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None

@@ -45,6 +45,9 @@
 * ``polish`` -- a local least-squares polish after the global search: scipy's
   ``least_squares`` (trust-region reflective, bounds z in [0, 1]) on the residual vector, with
   the Jacobian from one batched simulation of p + 1 forward-difference points per iteration.
+  It stops when an accepted step lowers the objective by less than ``polish_tolerance`` times
+  the objective (scipy's ``ftol``; default 1e-14, round-off: the flat valleys of Table 7 need
+  it), after ``polish_iterations`` evaluations, or at the target.
 
 Every population is evaluated in one batched simulation (pymoo ``Problem`` with vectorised
 ``_evaluate``). Each run owns ``numpy.random.default_rng(seed)`` and pymoo's ``seed``: the same
@@ -73,6 +76,7 @@ class Settings:
     target: float = 0.0
     polish: bool = True
     polish_iterations: int = 400
+    polish_tolerance: float = 1e-14
     initial_spread: float = 0.15
     seed: int = 1
     restarts: int = 1
@@ -99,6 +103,9 @@ class Settings:
         if not (np.isfinite(self.noise_target) and self.noise_target >= 0):
             raise ValueError(f"noise_target must be >= 0 (a multiple of the records' noise objective), "
                              f"got {self.noise_target!r}")
+        if not (0.0 < self.polish_tolerance < 1.0):
+            raise ValueError(f"polish_tolerance must be in (0, 1) (the relative decrease of the objective "
+                             f"below which the polish stops), got {self.polish_tolerance!r}")
         if self.local_start and not self.polish:
             raise ValueError("local_start needs polish = true (the first start is a polish of the initial values)")
         cuts = tuple(float(c) for c in self.continuation)
@@ -268,7 +275,7 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
 
     try:
         sol = least_squares(fun, best[0], jac=jac, bounds=(0.0, 1.0), method="trf",
-                            x_scale="jac", xtol=1e-12, ftol=1e-14, gtol=1e-14,
+                            x_scale="jac", xtol=1e-12, ftol=settings.polish_tolerance, gtol=1e-14,
                             max_nfev=settings.polish_iterations)
     except _TargetReached:
         return best[0], best[1]

@@ -149,6 +149,14 @@ NOISE_TARGET = 1.05
 this multiple of the records' noise objective (``Settings.noise_target``; such records are
 sampled finely enough for the third-difference estimate of their white noise)."""
 
+POLISH_TOLERANCE = 1e-8
+"""The polish of a monitored event stops when an accepted step lowers the objective by less than
+this fraction of it (``Settings.polish_tolerance``; the library's default is round-off, 1e-14).
+A record's objective sits at its noise level, n samples of it: a relative decrease of 1e-8 is a
+parameter change of about sqrt(1e-8 n), under 1 % of a standard deviation for the benchmark's
+~9,000 samples; the round-off tail it saves took a quarter of the polish's simulations, most of
+them rejected steps (docs/monitor.md)."""
+
 
 def event_settings(settings, *, seeded: bool, static: bool, given=frozenset()):
     """The scenario's ``[identify]`` settings as the monitor runs them for one event: with
@@ -156,7 +164,8 @@ def event_settings(settings, *, seeded: bool, static: bool, given=frozenset()):
     displacement and strain channels, no continuation) ``noise_target = NOISE_TARGET``, each
     unless the scenario sets that key itself (``given``: the keys its ``[identify]`` table
     sets). The further starts (``restarts``) search globally until one reaches the noise target
-    (two starts agreeing above it do not end them: docs/identification.md)."""
+    (two starts agreeing above it do not end them: docs/identification.md). Every event's polish
+    stops at ``polish_tolerance = POLISH_TOLERANCE`` unless the scenario sets it."""
     from dataclasses import replace
     over = {}
     if seeded and LOCAL_START and settings.polish and "local_start" not in given:
@@ -164,6 +173,8 @@ def event_settings(settings, *, seeded: bool, static: bool, given=frozenset()):
     if (static and NOISE_TARGET and not settings.noise_target and not settings.continuation
             and "noise_target" not in given):
         over["noise_target"] = NOISE_TARGET
+    if POLISH_TOLERANCE and "polish_tolerance" not in given:
+        over["polish_tolerance"] = POLISH_TOLERANCE
     return replace(settings, **over) if over else settings
 
 
