@@ -228,6 +228,34 @@ def test_exact_fixed_sizes_version_equals_the_general_one(calls, monkeypatch, mo
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()       # (the truck's roll is round-off)
 
 
+@pytest.mark.parametrize("batch", [1, 6])
+def test_exact_several_vehicles_on_a_plate_deck(calls, modes_run, tmp_path, monkeypatch, batch):
+    """Three vehicles at once (a two-axle truck with tyre dampers, a three-axle truck in the
+    other lane on the deck at t = 0, an SDOF behind them) run the general version on their
+    stacked state; it agrees with the reference for one member (contact sums in the step) and for
+    a batch on one geometry (precomputed products, the quasi-static split)."""
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    slab = fe.slab_bridge(fe.SlabModel(modes=24, mesh=(12, 8))).with_damping(0.02)
+    vehicles = [Vehicle("two_axle_3d", {"c_tyre_front": 2000.0, "c_tyre_rear": 4000.0}, speed=20.0, x0=-2.0,
+                        y=2.0, label="a"),
+                Vehicle("three_axle_3d", {}, speed=20.0, x0=2.0, y=6.0, label="b"),
+                Vehicle("sdof", {"mass": 5750.0, "stiffness": 1.595e6, "damping": 2e3}, speed=20.0, x0=-9.0,
+                        y=4.0, label="c")]
+    sensors = [Sensor("S5", "displacement", 6.0, 4.0), Sensor("A", "acceleration", 4.0, 2.0),
+               Sensor("E", "strain", 6.0, 6.0)]
+    crossing = Crossing(slab, vehicles, sensors, iso8608_road(256e-6, seed=7), dt=2e-3, duration=0.9,
+                        quasi_static_above=0.5)            # (the road's substeps make omega h small)
+    values = np.linspace(0.7, 1.3, batch)[:, None] * np.array([17000.0, 5750.0])
+    ours, ref, args = simulate_both(calls, crossing, values, [(1, "body_mass"), (2, "mass")])
+    assert args[7:9] == (0, 0)                                               # the general version
+    pre, split = args[6][0], args[6][4]
+    assert pre == (batch > 1) and (split is not None) == (batch > 1)
+    if split is not None:
+        assert 0 < split[0].size < slab.n_modes                              # dynamic and quasi-static modes
+        assert modes_run == [split[0].size]                                 # and the split ran
+    assert_agree(ours, ref)
+
+
 @pytest.fixture
 def modes_run(monkeypatch):
     """The number of modes each compiled exact-kernel call loops over (fewer than the bridge's
