@@ -66,8 +66,11 @@ def _start_building(tmp_path: Path):
     scen.write_text(SLAB.read_text().replace("modes = 50", "modes = 50\nmesh = [96, 64]", 1))
     out = tmp_path / "out.csv"
     env = {**os.environ, "VBIDENT_CACHE_DIR": str(tmp_path / "cache"), "NUMBA_NUM_THREADS": "1"}
+    # Ctrl-C as from a terminal: a test run started in the background of a shell inherits SIGINT
+    # ignored, and a Python started so keeps ignoring it (as a shell's background job should)
     proc = subprocess.Popen([VBIDENT, "simulate", str(scen), "-o", str(out), "--plot", str(tmp_path / "out.png")],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 30
     while time.time() < deadline:
         kids = _fe_children(proc.pid)
