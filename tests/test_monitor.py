@@ -351,6 +351,10 @@ def test_seeded_local_start_costs_fewer_simulations_for_the_same_weights(site, m
     slow = run.process_event(event, str(scen))
     assert fast["status"] == slow["status"] == "done"
     assert fast["evaluations"] < slow["evaluations"]
+    # each start's objective is reported, the last start's at or above the best (the final)
+    assert len(fast["starts"]) >= 1 and min(fast["starts"]) == pytest.approx(fast["objective"], rel=1e-12)
+    # the records' noise level; the two-parameter templates do not fit a full truck down to it
+    assert 0 < fast["noise_objective"] < fast["objective"]
     a, b = fast["vehicles"][0], slow["vehicles"][0]
     assert abs(a["gross_weight_N"] - b["gross_weight_N"]) <= 2 * max(b["gross_weight_std_N"], 1e-3 * b["gross_weight_N"])
     assert abs(a["gross_weight_N"] / a["true_gross_weight_N"] - 1) < 0.15

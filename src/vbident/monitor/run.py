@@ -49,7 +49,12 @@ def _scenario(path: str):
 
 
 def process_event(event_path: str, scenario_path: str) -> dict:
-    """Identify one event (runs in a worker). Returns a dict with ``status`` 'done' or 'failed'."""
+    """Identify one event (runs in a worker). Returns a dict with ``status`` 'done' or 'failed'.
+
+    A done event's dict has ``objective``, ``evaluations`` (simulations), ``starts`` (the best
+    objective of each start, in order), ``noise_objective`` (the records' own noise level,
+    :meth:`~vbident.identify.IdentificationProblem.noise_objective`), ``elapsed_s``, and the
+    ``vehicles`` and ``parameters`` that the store keeps."""
     import numba
     numba.set_num_threads(1)                                   # one worker process per core
     t0 = time.perf_counter()
@@ -136,6 +141,7 @@ def _process(event_path: str, scenario_path: str, t0: float) -> dict:
                              "road_class": truth.get("road_class"), "noise": truth.get("noise")})
     return {"status": "done", "bridge_id": event.bridge_id, "timestamp": event.timestamp.isoformat(),
             "objective": result.objective, "evaluations": result.evaluations,
+            "starts": list(result.starts), "noise_objective": result.fit_state["problem"].noise_objective(),
             "elapsed_s": time.perf_counter() - t0, "vehicles": out_vehicles,
             "parameters": [{"vehicle": p.vehicle, "name": p.name, "value": p.value, "std": p.std}
                            for p in result.parameters]}
