@@ -153,14 +153,43 @@ def test_kill_the_driver_and_resume_processes_each_event_once(site, tmp_path):
     assert 2 <= partial < 9, partial                     # it was killed part-way through
 
 
-def test_same_code_on_a_separate_dask_scheduler(site, tmp_path):
-    """A scheduler and a worker as separate processes on this machine (loopback only)."""
+def _worker_trim_threshold(client) -> list:
+    import os
+    return list(client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values())
+
+
+def test_same_code_on_a_separate_dask_scheduler(site, tmp_path, monkeypatch):
+    """A scheduler and a worker as separate processes on this machine (loopback only); the
+    worker runs without distributed's MALLOC_TRIM_THRESHOLD_ (cluster.WORKER_ENVIRON)."""
+    from distributed import Client
+
     from vbident.monitor.cluster import SeparateCluster
     from vbident.monitor.run import monitor
     scen, events = site
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     with SeparateCluster(1) as cluster:
         counts = monitor(events, scen, tmp_path / "remote.sqlite", scheduler=cluster.address)
         assert counts == {"done": 8, "failed": 1, "pending": 0}
+        with Client(cluster.address) as client:
+            assert _worker_trim_threshold(client) == [None]
+
+
+def test_local_cluster_workers_keep_the_adaptive_allocator(monkeypatch):
+    """distributed's default gives each worker MALLOC_TRIM_THRESHOLD_=65536 (events 1.5x
+    slower: docs/performance.md); vbident's local cluster removes it, distributed's own keeps
+    it (so the check can fail), and a value the user sets is inherited."""
+    from distributed import Client, LocalCluster
+
+    from vbident.monitor.run import local_cluster
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        assert _worker_trim_threshold(client) == [None]
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster) as client:
+        assert _worker_trim_threshold(client) == ["65536"]
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "1048576")
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        assert _worker_trim_threshold(client) == ["1048576"]
 
 
 def test_kill_a_worker_mid_run_loses_and_duplicates_nothing(site, tmp_path):

@@ -26,6 +26,27 @@ import time
 PARENT_POLL_S = 0.5
 """A cluster process checks this often (s) that the process that started the cluster is alive."""
 
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None}
+"""Changes to distributed's ``distributed.nanny.pre-spawn-environ`` (the environment a nanny
+gives the worker process it starts) for the workers vbident starts. distributed sets
+``MALLOC_TRIM_THRESHOLD_=65536`` there to return freed memory to the system; setting it turns
+off glibc's adaptive mmap threshold, so every array above 128 KiB is a fresh mmap whose pages
+fault in on first touch. A monitored event allocates such arrays at every simulation: with it,
+the system time was a quarter of a worker's CPU time and the events ran about 1.5x slower
+(docs/performance.md, 2026-12-20). ``None`` removes the key; a value set in the environment
+that starts the workers is still inherited. For ``dask worker`` processes of your own, set
+``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON="{'MALLOC_TRIM_THRESHOLD_': None}"``
+(:data:`WORKER_ENVIRON_VARIABLE`)."""
+
+WORKER_ENVIRON_VARIABLE = ("DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON", repr(WORKER_ENVIRON))
+"""The environment variable (name, value) that applies :data:`WORKER_ENVIRON` to a
+``dask worker`` command (dask merges it into its defaults)."""
+
+
+def worker_environ_config() -> dict:
+    """:data:`WORKER_ENVIRON` as ``dask.config.set`` takes it (for a ``LocalCluster``)."""
+    return {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_ENVIRON.items()}
+
 
 class SeparateCluster:
     """Start a scheduler and ``n_workers`` worker processes; wait until all have joined."""
@@ -92,6 +113,8 @@ def _main(argv: list[str]) -> None:
     """``python -m vbident.monitor.cluster PARENT_PID <dask arguments>``: the ``dask`` command
     under the parent watchdog."""
     _watch_parent(int(argv[0]))
+    import dask
+    dask.config.set(worker_environ_config())
     from dask.__main__ import main
     sys.argv = ["dask", *argv[1:]]
     sys.exit(main())

@@ -240,10 +240,22 @@ def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
     return k, params
 
 
+def local_cluster(workers: int):
+    """The local Dask cluster of ``vbident monitor``: ``workers`` single-threaded worker
+    processes, no dashboard, the workers' environment as :data:`~vbident.monitor.cluster.WORKER_ENVIRON`
+    sets it (glibc's adaptive allocator kept)."""
+    import dask
+    from distributed import LocalCluster
+
+    from vbident.monitor.cluster import worker_environ_config
+    with dask.config.set(worker_environ_config()):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
 def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, scheduler: str | None = None,
             workers: int | None = None, progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Process every pending event of ``events_dir``; returns counts of done / failed / pending."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     from vbident.monitor.events import list_events
     from vbident.monitor.store import Store
@@ -258,8 +270,7 @@ def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, sch
             return {"done": store.count("done"), "failed": store.count("failed"), "pending": 0}
         cluster = None
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
+            cluster = local_cluster(workers or os.cpu_count() or 1)
         client = Client(cluster if cluster is not None else scheduler)
         try:
             futures = {client.submit(process_event, path, scenario, pure=False, key=f"event-{eid}"): eid
