@@ -488,3 +488,16 @@ def test_calibrated_influence_lines_are_the_labelled_baseline(site, tmp_path):
     from vbident.monitor.report import write_report
     html = write_report(tmp_path / "r.sqlite", tmp_path / "r.html").read_text()
     assert "B-WIM (calibrated lines)" in html
+
+
+def test_longest_first_orders_pending_events_by_file_size(tmp_path):
+    """The largest event files (long records, several trucks) are submitted first; equal sizes
+    keep the store's order and an unreadable path goes last."""
+    from vbident.monitor.run import longest_first
+    paths = {}
+    for name, n in (("a", 10), ("b", 300), ("c", 10), ("d", 50)):
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text("x" * n)
+    todo = [(k, str(v)) for k, v in paths.items()] + [("gone", str(tmp_path / "gone.json"))]
+    assert [k for k, _ in longest_first(todo)] == ["b", "d", "a", "c", "gone"]
+    assert longest_first([]) == []

@@ -240,6 +240,20 @@ def choose_template(templates, spacings, where: str) -> tuple[int, dict]:
     return k, params
 
 
+def longest_first(todo: list) -> list:
+    """The pending ``(event_id, path)`` pairs, largest event file first (stable among equals).
+    An event's cost grows with its record's length and its vehicles, and so does its file: the
+    two-truck events, several times the cost of one truck, then start early instead of leaving
+    one worker busy at the end of a run while the others idle. A file that cannot be read sorts
+    last (its worker reports the error)."""
+    def size(item) -> int:
+        try:
+            return os.path.getsize(item[1])
+        except OSError:
+            return -1
+    return sorted(todo, key=size, reverse=True)
+
+
 def local_cluster(workers: int):
     """The local Dask cluster of ``vbident monitor``: ``workers`` single-threaded worker
     processes, no dashboard, the workers' environment as :data:`~vbident.monitor.cluster.WORKER_ENVIRON`
@@ -265,7 +279,7 @@ def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, sch
     store = Store(db)
     try:
         store.register((p.stem, str(p.resolve())) for p in list_events(events_dir))
-        todo = store.pending()
+        todo = longest_first(store.pending())
         if not todo:
             return {"done": store.count("done"), "failed": store.count("failed"), "pending": 0}
         cluster = None
