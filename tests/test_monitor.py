@@ -501,3 +501,25 @@ def test_longest_first_orders_pending_events_by_file_size(tmp_path):
     todo = [(k, str(v)) for k, v in paths.items()] + [("gone", str(tmp_path / "gone.json"))]
     assert [k for k, _ in longest_first(todo)] == ["b", "d", "a", "c", "gone"]
     assert longest_first([]) == []
+
+
+def test_the_documented_variable_removes_the_trim_threshold_from_dask_workers():
+    """docs/monitor.md's recipe for ``dask worker`` processes of one's own
+    (cluster.WORKER_ENVIRON_VARIABLE): dask merges it into its defaults, so the nanny's
+    environment for its worker loses MALLOC_TRIM_THRESHOLD_ and keeps the rest."""
+    import json
+    import os
+
+    from vbident.monitor.cluster import WORKER_ENVIRON_VARIABLE
+    name, value = WORKER_ENVIRON_VARIABLE
+    assert value == "{'MALLOC_TRIM_THRESHOLD_': None}"                      # as docs/monitor.md prints it
+    code = ("import json, distributed.nanny as n; "
+            "print(json.dumps(n._get_env_variables('distributed.nanny.pre-spawn-environ')))")
+    base = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_" and not k.startswith("DASK_")}
+    plain = json.loads(subprocess.run([sys.executable, "-c", code], env=base, capture_output=True, text=True,
+                                      check=True).stdout)
+    given = json.loads(subprocess.run([sys.executable, "-c", code], env={**base, name: value}, capture_output=True,
+                                      text=True, check=True).stdout)
+    assert plain.get("MALLOC_TRIM_THRESHOLD_") == "65536"                   # distributed's default
+    assert "MALLOC_TRIM_THRESHOLD_" not in given
+    assert given.get("OPENBLAS_NUM_THREADS") == plain.get("OPENBLAS_NUM_THREADS") == "1"
