@@ -11,7 +11,6 @@ as a normal install has it.
 
 from __future__ import annotations
 
-import os
 import resource
 import subprocess
 import sys
@@ -25,7 +24,7 @@ def timed(args, runs: int = 10) -> tuple[float, float, float]:
     for _ in range(runs):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "vbident.cli", *args], capture_output=True, env=os.environ)
+        subprocess.run([sys.executable, "-m", "vbident.cli", *args], capture_output=True)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         walls.append(time.perf_counter() - t0)
         cpus.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)

@@ -28,15 +28,11 @@ PARENT_POLL_S = 0.5
 
 WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None}
 """Changes to distributed's ``distributed.nanny.pre-spawn-environ`` (the environment a nanny
-gives the worker process it starts) for the workers vbident starts. distributed sets
-``MALLOC_TRIM_THRESHOLD_=65536`` there to return freed memory to the system; setting it turns
-off glibc's adaptive mmap threshold, so every array above 128 KiB is a fresh mmap whose pages
-fault in on first touch. A monitored event allocates such arrays at every simulation: with it,
-the system time was a quarter of a worker's CPU time and the events ran about 1.5x slower
-(docs/performance.md, 2026-12-20). ``None`` removes the key; a value set in the environment
-that starts the workers is still inherited. For ``dask worker`` processes of your own, set
-``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON="{'MALLOC_TRIM_THRESHOLD_': None}"``
-(:data:`WORKER_ENVIRON_VARIABLE`)."""
+gives the worker process it starts) for the workers vbident starts: without distributed's
+``MALLOC_TRIM_THRESHOLD_=65536``, which turns off glibc's adaptive mmap threshold and made the
+events about 1.5x slower (docs/monitor.md, "The workers' memory allocator"). ``None`` removes
+the key; a value set in the environment that starts the workers is still inherited. For
+``dask worker`` processes of your own: :data:`WORKER_ENVIRON_VARIABLE`."""
 
 WORKER_ENVIRON_VARIABLE = ("DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON", repr(WORKER_ENVIRON))
 """The environment variable (name, value) that applies :data:`WORKER_ENVIRON` to a
