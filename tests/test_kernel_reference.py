@@ -9,7 +9,7 @@ with fresh (NaN-filled) output arrays, and its outputs are compared with the ker
 import numpy as np
 import pytest
 
-from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, iso8608_road
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, integrate_lanes, iso8608_road
 from vbident.bridge import fe
 from vbident.integrate_reference import _contact_forces, exact_reference, newmark_reference, rk4_reference
 
@@ -259,19 +259,20 @@ def test_exact_several_vehicles_on_a_plate_deck(calls, modes_run, tmp_path, monk
 @pytest.fixture
 def modes_run(monkeypatch):
     """The number of modes each compiled exact-kernel call loops over (fewer than the bridge's
-    when the quasi-static split applies)."""
+    when the quasi-static split applies), the per-member and the lanes versions alike."""
     seen = []
-    version = integrate.exact_version
+    for module, name in ((integrate, "exact_version"), (integrate_lanes, "lanes_version")):
+        version = getattr(module, name)
 
-    def spying(nv, nc):
-        compiled = version(nv, nc)
+        def spying(nv, nc, _version=version):
+            compiled = _version(nv, nc)
 
-        def call(*args):
-            seen.append(args[0][0].size)
-            compiled(*args)
-        return call
+            def call(*args):
+                seen.append(args[0][0].size)
+                compiled(*args)
+            return call
 
-    monkeypatch.setattr(integrate, "exact_version", spying)
+        monkeypatch.setattr(module, name, spying)
     return seen
 
 

@@ -763,22 +763,11 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
         D1 = cb[10].copy()
         eh = cb[11].copy()
         Sq, Sqd, Sp = _sensor_state_rows(Ps, is_acc, omega, zeta, e)
-        # with one geometry for many members (pre), the sensors' p terms too: p = -N^T F, so
-        # Sp p = -sum_j F_j Y_j with Y_j = Sp N_j^T per geometry and output time, summed once here
-        n_out = resp.shape[2]                       # output times 0, out_every, 2 out_every, ...
-        Y = np.zeros((Nc.shape[0] if pre else 1, n_out if pre else 1, S, nc))
+        # with one geometry for many members (pre), the sensors' p terms too (_sensor_force_rows)
         if pre:
-            for g_ in range(Nc.shape[0]):
-                for o_ in range(n_out):
-                    t_ = o_ * out_every
-                    for s in range(S):
-                        for j in range(nc):
-                            acc = 0.0
-                            for i in range(m):
-                                acc += Sp[s, i] * Nc[g_, t_, j, i]
-                            if split:                   # the quasi-static modes' part (split off)
-                                acc += Yq[g_, o_, s, j]
-                            Y[g_, o_, s, j] = acc
+            Y = _sensor_force_rows(Sp, Nc, Yq, split, out_every, resp.shape[2])
+        else:
+            Y = np.zeros((1, 1, S, nc))
         for b in prange(B):
             gi = gidx[b]
             # this member's rows (views: no copy, and the inner loops index fewer dimensions)
@@ -1130,6 +1119,12 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
         quasi = (True, Yq, TW, TS, Xq, amp0)
     else:
         quasi = _NO_SPLIT
+    from vbident import integrate_lanes
+
+    if integrate_lanes.applies(pre, nv_fixed, nc_fixed):
+        integrate_lanes.run(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi,
+                            nv_fixed, nc_fixed, outputs)
+        return
     exact_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control,
                                       (pre, E1, E2, E3), quasi, outputs)
 
@@ -1328,6 +1323,28 @@ def _sensor_state_rows(Ps, is_acc, omega, zeta, e):
                 Sqd[s, i] = 0.0
                 Sp[s, i] = e[i] * Ps[s, i]
     return Sq, Sqd, Sp
+
+
+@njit(cache=True)
+def _sensor_force_rows(Sp, Nc, Yq, split, out_every, n_out):
+    """With one geometry for many members, the sensors' p terms per geometry and output time:
+    p = -N^T F, so Sp p = -sum_j F_j Y_j with Y_j = Sp N_j^T (+ the quasi-static modes' part
+    Yq when split off), (G, n_out, S, nc), summed once per call instead of per member."""
+    G, _, nc, m = Nc.shape
+    S = Sp.shape[0]
+    Y = np.zeros((G, n_out, S, nc))
+    for g_ in range(G):
+        for o_ in range(n_out):
+            t_ = o_ * out_every
+            for s in range(S):
+                for j in range(nc):
+                    acc = 0.0
+                    for i in range(m):
+                        acc += Sp[s, i] * Nc[g_, t_, j, i]
+                    if split:
+                        acc += Yq[g_, o_, s, j]
+                    Y[g_, o_, s, j] = acc
+    return Y
 
 
 @njit(cache=True, inline="always")
