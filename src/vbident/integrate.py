@@ -703,6 +703,22 @@ batch: every member rides the same kinematics); with fewer the arrays would cost
 than the sums save."""
 
 
+def precomputes(batch: int, geometries: int, nv: int, nc: int) -> bool:
+    """Whether a call of the exact kernel takes the contact products precomputed: with at least
+    :data:`PRECOMPUTE_PER_MEMBER` members per geometry, and also for a single geometry when the
+    crossing's sizes run in lanes (:mod:`vbident.integrate_lanes`, which needs them), so that one
+    simulation of an SDOF runs the same compiled kernel as its identification's batches: one
+    compile per installation instead of two.
+
+    >>> precomputes(8, 2, 7, 4), precomputes(1, 1, 7, 4), precomputes(1, 1, 1, 1), precomputes(3, 2, 1, 1)
+    (True, False, True, False)
+    """
+    from vbident import integrate_lanes
+
+    return batch >= PRECOMPUTE_PER_MEMBER * geometries or (
+        geometries == 1 and integrate_lanes.applies(True, *fixed_sizes(nv, nc)))
+
+
 FIXED_SIZES = frozenset({(1, 1), (7, 4)})
 """(vehicle DOFs, wheels) of the crossings the exact kernel is compiled for with those sizes as
 constants: one SDOF, one two-axle 3D truck (the paper's vehicles, those identification runs most).

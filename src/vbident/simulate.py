@@ -408,7 +408,7 @@ class Crossing:
             Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
             ev_step, ev_kx, ev_kv = self._kinks(geo, h, cb[8])
-            pre = B_ >= integrate.PRECOMPUTE_PER_MEMBER * geo.N.shape[0]
+            pre = integrate.precomputes(B_, geo.N.shape[0], nv, veh.k.shape[1])
             dampers = bool(np.any(veh.c != 0))
             E1, E2, E3 = self._products(geo, h, cb, dampers) if pre else (np.zeros((1, 1, 1, 1)),) * 3
             split = self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers) if pre else None
