@@ -201,8 +201,13 @@ def test_batch_equals_single_runs_and_varies_kinematics():
     for i, row in enumerate(vals):
         single = Crossing(bridge, [Vehicle("sdof", dict(mass=row[0], stiffness=row[1], damping=row[2]),
                                            speed=row[3])], s, dt=1e-3, duration=1.0).simulate()
-        np.testing.assert_allclose(batch.responses[i], single.responses[0], rtol=1e-12, atol=1e-18)
-    assert np.array_equal(batch.responses[0], cr.simulate().responses[0])
+        # (the batch of two geometries runs per member, a single run in lanes with the quasi-static
+        # split: the same result up to round-off, relative to each channel's size)
+        scale = np.abs(single.responses[0]).max(axis=1, keepdims=True)
+        diff = np.abs(batch.responses[i] - single.responses[0])
+        assert np.all(diff <= 1e-12 * (np.abs(single.responses[0]) + scale)), (diff / scale).max()
+    nominal = cr.simulate().responses[0]
+    assert np.all(np.abs(batch.responses[0] - nominal) <= 1e-12 * (np.abs(nominal) + np.abs(nominal).max(axis=1, keepdims=True)))
     with pytest.raises(ValueError, match="must be > 0"):
         cr.simulate(np.array([[-1.0]]), names=[(0, "mass")])
     with pytest.raises(ValueError, match="unknown parameter"):

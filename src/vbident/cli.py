@@ -183,7 +183,7 @@ def _note_compile(integrator: str) -> None:
 
     if not integrate.kernel_cached(integrator):
         typer.echo(f"compiling the {integrator} simulation kernel (once per installation, "
-                   "about 20 s; later runs load it from the cache)", err=True)
+                   "20-60 s on two cores; later runs load it from the cache)", err=True)
 
 
 def _check_out(opt: str, value: Optional[Path], suffix: Optional[str]) -> None:

@@ -65,13 +65,12 @@ def chunks(gidx: np.ndarray, lanes: int) -> np.ndarray:
     """The members of each chunk (n_chunks, lanes): members of one geometry, in order, ``lanes``
     at a time; a short last chunk of a geometry is filled with its last member.
 
-    >>> chunks(np.array([0, 1, 0, 0, 1]), 2).tolist()
-    [[0, 2], [3, 3], [1, 4]]
+    >>> chunks(np.array([0, 1, 0, 0, 1]), 2).tolist(), chunks(np.zeros(5, int), 2).tolist()
+    ([[0, 2], [3, 3], [1, 4]], [[0, 1], [2, 3], [4, 4]])
     """
     if gidx.size and np.all(gidx == gidx[0]):          # the usual batch: one geometry
-        groups = [np.arange(gidx.size)]
-    else:
-        groups = [np.flatnonzero(gidx == g) for g in np.unique(gidx)]
+        return np.minimum(np.arange(-(-gidx.size // lanes) * lanes), gidx.size - 1).reshape(-1, lanes)
+    groups = [np.flatnonzero(gidx == g) for g in np.unique(gidx)]
     rows = []
     for members in groups:
         for start in range(0, members.size, lanes):
