@@ -131,11 +131,16 @@ def test_lanes_results_do_not_depend_on_the_threads(monkeypatch):
     assert integrate_lanes.lane_count(41, 1, 128) != integrate_lanes.lane_count(41, 2, 128)
 
 
-def test_lane_count_and_chunks():
-    """Chunks: a multiple of the threads, members spread evenly, widths rounded to 8 from 8 up."""
+def test_lane_count_chunks_and_when_lanes_apply():
+    """Chunks: a multiple of the threads, members spread evenly, widths rounded up to the vector
+    body (32) from 8 up; lanes only for the lane sizes, precomputed products and few modes."""
     lc = integrate_lanes.lane_count
-    assert lc(200, 2, 128) == 104 and lc(200, 1, 256) == 200 and lc(200, 2, 32) == 32
-    assert lc(12, 2, 128) == 6 and lc(23, 2, 128) == 16 and lc(1, 2, 128) == 1
+    assert lc(200, 2, 128) == 128 and lc(200, 1, 256) == 224 and lc(200, 2, 32) == 32
+    assert lc(12, 2, 128) == 6 and lc(23, 2, 128) == 32 and lc(1, 2, 128) == 1 and lc(40, 2, 128) == 32
+    applies = integrate_lanes.applies
+    assert applies(True, 1, 1, 10) and applies(True, 1, 1) and applies(True, 1, 1, integrate_lanes.LANE_MODES)
+    assert not applies(True, 1, 1, integrate_lanes.LANE_MODES + 1)         # the demo's slab: 50 modes
+    assert not applies(False, 1, 1, 10) and not applies(True, 7, 4, 10) and not applies(True, 0, 0, 10)
     for batch in (1, 5, 12, 23, 200, 401):
         for threads in (1, 2, 3):
             lanes = lc(batch, threads, 64)

@@ -1137,7 +1137,7 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
         quasi = _NO_SPLIT
     from vbident import integrate_lanes
 
-    if integrate_lanes.applies(pre, nv_fixed, nc_fixed):
+    if integrate_lanes.applies(pre, nv_fixed, nc_fixed, bridge[0].size):
         integrate_lanes.run(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi,
                             nv_fixed, nc_fixed, outputs)
         return

@@ -13,8 +13,8 @@ first): the results agree to round-off (tests/test_kernel_reference.py).
 
 Used by :func:`vbident.integrate.exact_kernel` when its arguments allow (:func:`applies`): the
 condensation's products precomputed per geometry (``pre``: several members per geometry, the
-identification batch) and a size pair of :data:`LANE_SIZES` (of :data:`vbident.integrate.FIXED_SIZES`). Other calls
-run the per-member kernel. Members are grouped by geometry and each group
+identification batch), a size pair of :data:`LANE_SIZES` (of :data:`vbident.integrate.FIXED_SIZES`)
+and at most :data:`LANE_MODES` modes in the time loop. Other calls run the per-member kernel. Members are grouped by geometry and each group
 cut into chunks of ``LANES``; a chunk's spare lanes repeat its last member (computed, written
 again with the same values).
 """
@@ -42,23 +42,44 @@ correct for it (tested) and kept general for other sizes and machines."""
 _KERNELS: dict = {}
 
 
-def applies(pre: bool, nv_fixed: int, nc_fixed: int) -> bool:
-    """Whether :func:`run` takes this call of the exact kernel (see the module's docstring)."""
-    return bool(LANES) and bool(pre) and (int(nv_fixed), int(nc_fixed)) in LANE_SIZES
+LANE_MODES = 32
+"""The most modes in the time loop (the dynamic ones, with the quasi-static split) with which a
+call runs in lanes: a chunk's modal state is 5 x modes x lanes numbers, and beyond about this
+it no longer stays in the first-level cache. Measured (the SDOF on the benchmark's beam, every
+mode in the loop, alternating; per member / lanes, ms per call): 10 modes 3.5 / 3.1 (batch 40)
+and 13.5 / 9.5 (batch 200); 20 modes 4.9 / 4.0 and 17.3 / 11.7; 30 modes 6.0 / 4.6 and 20.5 /
+12.9; 50 modes 4.7 / 6.0 and 18.7 / 17.2 (the demo's slab runs 50: per member)."""
+
+
+def applies(pre: bool, nv_fixed: int, nc_fixed: int, modes: int = 0) -> bool:
+    """Whether :func:`run` takes this call of the exact kernel (see the module's docstring);
+    ``modes``: those in the time loop (0: not known yet, as for :func:`vbident.integrate.precomputes`)."""
+    return (bool(LANES) and bool(pre) and (int(nv_fixed), int(nc_fixed)) in LANE_SIZES
+            and int(modes) <= LANE_MODES)
+
+
+VECTOR = 32
+"""Lane counts from 8 up are rounded up to a multiple of this: the lanes kernel's vector loops,
+as LLVM compiles them on the development machine (AVX-512: 8 float64 per register, 4
+interleaved), run their vector body on 32 lanes at a time and the rest one lane at a time. So a
+chunk of 20 lanes ran scalar, 2.2 times slower per call than the per-member kernel on the demo's
+batches of 40 members (0.95 against 0.43 s over 80 calls); 32 lanes, 12 of them spare, are
+faster. Below 8 lanes (a Jacobian's handful of members) the scalar loops are cheaper than the
+spare lanes."""
 
 
 def lane_count(batch: int, threads: int, most: int = 0) -> int:
     """The lanes per chunk for a batch: as few chunks as ``most`` lanes allow, a multiple of the
     threads (none idles at the end), the members spread evenly over them, and the count rounded
-    up to a multiple of 8 (the vector loops' width) once it reaches 8.
+    up to a multiple of :data:`VECTOR` once it reaches 8.
 
-    >>> lane_count(200, 2, 128), lane_count(200, 2, 32), lane_count(4, 2, 128), lane_count(1, 2, 128)
-    (104, 32, 2, 1)
+    >>> lane_count(200, 2, 128), lane_count(200, 2, 32), lane_count(40, 2, 128), lane_count(4, 2, 128)
+    (128, 32, 32, 2)
     """
     most = most or LANES
     n_chunks = threads * -(-batch // (threads * most))
     lanes = -(-batch // n_chunks)
-    return -(-lanes // 8) * 8 if lanes >= 8 else lanes
+    return -(-lanes // VECTOR) * VECTOR if lanes >= 8 else lanes
 
 
 def chunks(gidx: np.ndarray, lanes: int) -> np.ndarray:
