@@ -9,14 +9,14 @@ array has the members in its last, contiguous axis, every innermost loop runs ov
 operation of the step is one vector instruction over the lanes and the lanes' chains are
 independent. The arithmetic is the same as the per-member kernel's, term by term (the wheels'
 modal sums for the next step are fused into the modal update for every wheel, not only the
-first): the results agree to round-off (tests/test_kernel_reference.py).
+first): the results agree to round-off (tests/test_kernel_lanes.py, tests/test_kernel_reference.py).
 
 Used by :func:`vbident.integrate.exact_kernel` when its arguments allow (:func:`applies`): the
 condensation's products precomputed per geometry (``pre``: several members per geometry, the
 identification batch), a size pair of :data:`LANE_SIZES` (of :data:`vbident.integrate.FIXED_SIZES`)
-and at most :data:`LANE_MODES` modes in the time loop. Other calls run the per-member kernel. Members are grouped by geometry and each group
-cut into chunks of ``LANES``; a chunk's spare lanes repeat its last member (computed, written
-again with the same values).
+and at most :data:`LANE_MODES` modes in the time loop; other calls run the per-member kernel.
+Members are grouped by geometry and each group cut into chunks of :func:`lane_count`'s width;
+a chunk's spare lanes repeat its last member (computed, written again with the same values).
 """
 
 from __future__ import annotations
@@ -34,10 +34,12 @@ a call. docs/performance.md has the measured alternatives."""
 
 LANE_SIZES = frozenset({(1, 1)})
 """The (vehicle DOFs, wheels) pairs that run in lanes: the SDOF. The paper's truck (7, 4) runs
-the per-member kernel, which measured faster for it (42.8 against 52.9-62.9 ms per batch of
-200 with 32-128 lanes, 2 threads, alternating runs): each lane carries its own 14 x 14 vehicle propagator, and 32 of
-them (50 kB) no longer fit the core's first-level cache, while one member's does; the kernel is
-correct for it (tested) and kept general for other sizes and machines."""
+the per-member kernel: in lanes it was not reliably faster (batches of 200, 2 threads, six
+alternating runs, lanes / per member: 52.9 / 42.8, 39.1 / 48.6, 37.6 / 45.3, 44.4 / 35.8, 52.0 /
+42.5 and 47.1 / 45.2 ms; docs/performance.md). Each lane carries its own 14 x 14 vehicle
+propagator, and a chunk's worth of them no longer fits the core's first-level cache, while one
+member's does. The kernel is correct for any size (tested with the half car's) and kept general
+for other sizes and machines."""
 
 _KERNELS: dict = {}
 
