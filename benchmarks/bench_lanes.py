@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 
 import numba
 
-from bench_kernel import case
+from bench_kernel import case, timed
 from vbident import integrate, integrate_lanes
 
 
@@ -42,23 +41,9 @@ def main() -> None:
             for rep in range(repeat + 1):
                 for v in variants:
                     integrate_lanes.LANES = v
-                    spent = []
-                    kernel = integrate.exact_kernel
-
-                    def wrapped(*args, _kernel=kernel, _spent=spent):
-                        t0 = time.perf_counter()
-                        _kernel(*args)
-                        _spent.append(time.perf_counter() - t0)
-
-                    integrate.exact_kernel = wrapped
-                    try:
-                        t0 = time.perf_counter()
-                        crossing.simulate(values, names=names, record_states=False)
-                        call = time.perf_counter() - t0
-                    finally:
-                        integrate.exact_kernel = kernel
+                    call, kernel = timed(crossing, names, values, integrate.PRECOMPUTE_PER_MEMBER)
                     if rep:                                 # the first round compiles or loads
-                        best[v] = min(best[v], (call, spent[0]))
+                        best[v] = min(best[v], (call, kernel))
             cells = [f"{len(values) / c:,.0f} ({1e3 * k:.1f} / {1e3 * c:.1f})" for c, k in best.values()]
             print(f"| {vehicle} | {threads} | " + " | ".join(cells) + " |", flush=True)
     integrate_lanes.LANES = default

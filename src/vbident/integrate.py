@@ -766,18 +766,9 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
         m = omega.shape[0]
         S = Ps.shape[0]
         n2 = 2 * nv
-        a11 = cb[0].copy()
-        a12 = cb[1].copy()
-        a21 = cb[2].copy()
-        a22 = cb[3].copy()
-        b0 = cb[4].copy()
-        b1 = cb[5].copy()
-        d0e = cb[6] - cb[11]                            # d0 - e / h
-        d1 = cb[7].copy()
-        e = cb[8].copy()
+        a11, a12, a21, a22, b0, b1, d0e, d1, e, eh = _step_rows(cb)
         B1 = cb[9].copy()
         D1 = cb[10].copy()
-        eh = cb[11].copy()
         Sq, Sqd, Sp = _sensor_state_rows(Ps, is_acc, omega, zeta, e)
         # with one geometry for many members (pre), the sensors' p terms too (_sensor_force_rows)
         if pre:
@@ -1339,6 +1330,14 @@ def _sensor_state_rows(Ps, is_acc, omega, zeta, e):
                 Sqd[s, i] = 0.0
                 Sp[s, i] = e[i] * Ps[s, i]
     return Sq, Sqd, Sp
+
+
+@njit(cache=True, inline="always")
+def _step_rows(cb):
+    """The exact step's coefficient rows the kernels' loops read, as contiguous copies:
+    a11, a12, a21, a22, b0, b1, d0 - e / h, d1, e, e / h (:func:`modal_foh_coefficients`)."""
+    return (cb[0].copy(), cb[1].copy(), cb[2].copy(), cb[3].copy(), cb[4].copy(), cb[5].copy(),
+            cb[6] - cb[11], cb[7].copy(), cb[8].copy(), cb[11].copy())
 
 
 @njit(cache=True)

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from vbident.integrate import _contact_forces_outlined, _sensor_force_rows, _sensor_state_rows
+from vbident.integrate import _contact_forces_outlined, _sensor_force_rows, _sensor_state_rows, _step_rows
 
 LANES = 128
 """The most batch members per chunk (the lanes of the kernel's vector loops); 0 turns the lanes
@@ -144,16 +144,7 @@ def _lanes_kernel_with(nv: int, nc: int):
         S = Ps.shape[0]
         n2 = 2 * nv
         n_ev = 5 * nc
-        a11 = cb[0].copy()
-        a12 = cb[1].copy()
-        a21 = cb[2].copy()
-        a22 = cb[3].copy()
-        b0 = cb[4].copy()
-        b1 = cb[5].copy()
-        d0e = cb[6] - cb[11]                            # d0 - e / h
-        d1 = cb[7].copy()
-        e = cb[8].copy()
-        eh = cb[11].copy()
+        a11, a12, a21, a22, b0, b1, d0e, d1, e, eh = _step_rows(cb)
         Sq, Sqd, Sp = _sensor_state_rows(Ps, is_acc, omega, zeta, e)
         Y = _sensor_force_rows(Sp, Nc, Yq, split, out_every, resp.shape[2])
         for ch in prange(mem.shape[0]):
@@ -474,6 +465,7 @@ def _lanes_kernel_with(nv: int, nc: int):
                     d0ei = d0e[i]
                     d1i = d1[i]
                     ehi = eh[i]
+                    # (two copies of the loop, the branch outside: one vector loop each)
                     if dampers:
                         for l in range(L):
                             pi = 0.0
