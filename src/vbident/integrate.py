@@ -1108,6 +1108,9 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
     compiled kernel then gets the modal arrays on the dynamic modes only, and ``quasi`` = (True,
     Yq, TW, TS, Xq, amp0) with the tables; otherwise every mode runs in the loop.
     Outputs resp (B, S, T), forces (B, nc, T), ustore / astore (B, nv, T) if record_states.
+    A call with ``pre``, sizes in ``integrate_lanes.LANE_SIZES`` and at most
+    ``integrate_lanes.LANE_MODES`` modes in its loop runs :mod:`vbident.integrate_lanes`' version,
+    the members in vector lanes (the same arithmetic, to round-off).
     """
     pre, E1, E2, E3, *rest = products
     split = rest[0] if rest else None
