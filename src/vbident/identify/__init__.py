@@ -33,6 +33,7 @@ from vbident.identify.optimize import (OPTIMIZERS, Settings, Trace, continuation
                                       polish, polish_ladder)
 from vbident.identify.posterior import Posterior, PosteriorSettings, corner_plot, sample_posterior
 from vbident.identify.problem import IdentificationProblem, Parameter
+from vbident.threads import with_single_threaded_blas
 
 POORLY_IDENTIFIED = 0.10
 """Relative standard deviation above which a parameter is flagged as poorly identified."""
@@ -196,6 +197,7 @@ def _gross_weights(problem: IdentificationProblem, values: np.ndarray, cov: np.n
     return tuple(out)
 
 
+@with_single_threaded_blas
 def identify(crossing, parameters: Sequence[Parameter], sensors: Sequence[str], measured: np.ndarray,
              settings: Settings | None = None,
              progress: Callable[[float], None] | None = None,
@@ -306,6 +308,7 @@ def _local_start(problem: IdentificationProblem, settings: Settings, z0: np.ndar
     return polish_ladder(problem, settings, z0, trace)
 
 
+@with_single_threaded_blas
 def attach_posterior(result: IdentificationResult, settings: PosteriorSettings | None = None) -> IdentificationResult:
     """The result with the posterior sampled around its optimum (posterior.py): interval95,
     posterior mean, median and std of every parameter and of the gross weights, and the
