@@ -206,3 +206,29 @@ def test_a_damping_ratio_beyond_the_largest_is_refused():
     car = Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)
     with pytest.raises(InputError, match=r"damping ratio of mode 1 is 1e\+20; allowed: 0 to 1e\+06"):
         Crossing(bridge, [car], [Sensor("d", "displacement", 12.5)], dt=1e-3)
+
+
+def test_a_subset_of_sensors_gives_the_full_runs_rows_and_bad_names_are_named():
+    """``simulate(sensors=...)`` computes only the named sensors (an identification's measured
+    channels), in the given order, with the rows of the full run: with the quasi-static split
+    (a plate deck at a coarse step) and without, SDOF and truck; an unknown name is an error that
+    lists the crossing's sensors."""
+    bridge = BeamBridge(length=25.0, youngs_modulus=2.87e9, second_moment=2.9, mass_per_length=2303.0,
+                        modes=30, damping_ratio=0.02, bottom_fibre=0.5)
+    sensors = [Sensor("d", "displacement", 12.5), Sensor("a", "acceleration", 8.0), Sensor("e", "strain", 12.5)]
+    for car, names, values in (
+            (Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=25.0),
+             [(0, "mass")], [[4000.0], [6000.0], [9000.0], [5000.0]]),
+            (Vehicle("two_axle_3d", {}, speed=20.0, y=0.5), [(0, "body_mass")], [[20000.0], [30000.0]])):
+        for dt in (1e-3, 1e-2):                       # 1e-2: high modes quasi-static (the split)
+            cr = Crossing(bridge, [car], sensors, dt=dt, duration=1.5)
+            full = cr.simulate(values, names=names, record_states=False)
+            part = cr.simulate(values, names=names, record_states=False, sensors=["e", "a"])
+            assert part.sensor_names == ("e", "a")
+            for k, row in ((0, 2), (1, 1)):
+                scale = np.abs(full.responses[:, row]).max()
+                assert scale > 0
+                np.testing.assert_allclose(part.responses[:, k], full.responses[:, row], rtol=0, atol=1e-12 * scale)
+            np.testing.assert_array_equal(part.contact_forces, full.contact_forces)
+    with pytest.raises(InputError, match=r"\['x'\].*d, a, e"):
+        cr.simulate(sensors=["a", "x"])

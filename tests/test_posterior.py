@@ -35,7 +35,7 @@ class LinearCrossing:
         self.sensors = [_Sensor("y")]
         self.vehicles = []                      # no gross weight to report
 
-    def simulate(self, values, names=None, record_states=False, strict=False):
+    def simulate(self, values, names=None, record_states=False, strict=False, sensors=None):
         v = np.atleast_2d(values)
         if self.square:                         # y = X theta^2: theta and -theta fit alike
             v = v ** 2

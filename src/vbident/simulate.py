@@ -268,7 +268,8 @@ class Crossing:
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, values=None, *, names: Sequence[tuple[int, str]] | None = None,
-                 record_states: bool = True, strict: bool = True) -> SimulationResult:
+                 record_states: bool = True, strict: bool = True,
+                 sensors: Sequence[str] | None = None) -> SimulationResult:
         """Simulate a batch of crossings that differ in some vehicle parameters.
 
         Parameters
@@ -285,6 +286,11 @@ class Crossing:
             A member whose static equilibrium has a wheel pulled off the road (possible for a
             statically indeterminate tandem with extreme parameters) is an error; with
             ``strict=False`` its responses are NaN instead (an optimiser then discards it).
+        sensors : sequence of str, optional
+            Names of the crossing's sensors to compute, in this order (an identification's
+            measured channels: the kernel reads no other sensor at each step); None: all. The
+            rows are those of the full run (the time step and substeps are chosen from all
+            the crossing's sensors either way).
 
         Returns
         -------
@@ -303,6 +309,7 @@ class Crossing:
             if not np.all(np.isfinite(values_arr)):
                 raise InputError("parameter values must be finite")
         B = values_arr.shape[0]
+        chosen, Ps, is_acc = self._chosen_sensors(sensors)
         per = self._batch_params(values_arr if names else None, names, B)
         for i, p in enumerate(per):
             model = self.vehicles[i].definition
@@ -380,7 +387,7 @@ class Crossing:
                        veh.gravity + load0 + np.einsum("bjv,bj->bv", veh.A, F0)
                        - np.einsum("bvw,bw->bv", veh.K, u0))
 
-        S = len(self.sensors)
+        S = len(chosen)
         resp = np.zeros((B_, S, self.n_out))
         forces = np.zeros((B_, nc, self.n_out))
         if record_states:
@@ -411,14 +418,15 @@ class Crossing:
             pre = integrate.precomputes(B_, geo.N.shape[0], nv, veh.k.shape[1])
             dampers = bool(np.any(veh.c != 0))
             E1, E2, E3 = self._products(geo, h, cb, dampers) if pre else (np.zeros((1, 1, 1, 1)),) * 3
-            split = self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers) if pre else None
+            split = (self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers, Ps, is_acc)
+                     if pre else None)
             integrate.exact_kernel(
                 (self.omega, self.zeta, cb),
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv, axd),
                 (Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
                  c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
                 (c(q0), c(qd0), c(u0), v0, c(F0)),
-                (self.Ps, self.is_acc),
+                (Ps, is_acc),
                 (substeps, n_int, accelerating, record_states),
                 (pre, E1, E2, E3, split),
                 *integrate.fixed_sizes(nv, veh.k.shape[1]),
@@ -432,7 +440,7 @@ class Crossing:
                 (c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k),
                  c(veh.c), c(Z)),
                 (c(xi0), xid0, c(xidd0), c(u0), v0, c(a0), c(F0)),
-                (self.Ps, self.is_acc),
+                (Ps, is_acc),
                 (h, substeps, n_int, record_states),
                 (resp, forces, ust, ast))
         else:
@@ -441,14 +449,14 @@ class Crossing:
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
                 (c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
                 (c(xi0), xid0, c(u0), v0),
-                (self.Ps, self.is_acc),
+                (Ps, is_acc),
                 (h, substeps, n_int, record_states),
                 (resp, forces, ust, ast))
         if np.any(invalid):
             resp[invalid] = np.nan
             forces[invalid] = np.nan
         return SimulationResult(
-            time=self.time, sensor_names=tuple(s.name for s in self.sensors), responses=resp,
+            time=self.time, sensor_names=tuple(s.name for s in chosen), responses=resp,
             contact_labels=self.contact_labels, contact_forces=forces, dof_labels=self.dof_labels,
             vehicle_displacements=ust if record_states else None,
             vehicle_accelerations=ast if record_states else None,
@@ -477,13 +485,30 @@ class Crossing:
             geo.N, geo.dN, cb[9], cb[10], dampers))
 
     def _split(self, geo: ContactGeometry, h: float, cb: np.ndarray, kinks: tuple, out_every: int,
-               dampers: bool):
-        """:func:`vbident.integrate.quasi_static_split` of a contact geometry and step (None when
-        no mode is quasi-static at this step, or ``QUASI_STATIC_SPLIT`` is off)."""
+               dampers: bool, Ps: np.ndarray, is_acc: np.ndarray):
+        """:func:`vbident.integrate.quasi_static_split` of a contact geometry and step for the
+        sensor rows ``Ps, is_acc`` (None when no mode is quasi-static at this step, or
+        ``QUASI_STATIC_SPLIT`` is off)."""
         if not QUASI_STATIC_SPLIT:
             return None
-        return self._per_geometry("split", geo, (h, out_every, dampers), lambda: integrate.quasi_static_split(
-            cb, geo.N, geo.dN, *kinks, self.Ps, self.is_acc, self.zeta, out_every, dampers))
+        key = (h, out_every, dampers, Ps.tobytes(), is_acc.tobytes())
+        return self._per_geometry("split", geo, key, lambda: integrate.quasi_static_split(
+            cb, geo.N, geo.dN, *kinks, Ps, is_acc, self.zeta, out_every, dampers))
+
+    def _chosen_sensors(self, names: Sequence[str] | None):
+        """The sensors ``simulate(sensors=names)`` computes, with their rows of ``Ps, is_acc``."""
+        if names is None:
+            return self.sensors, self.Ps, self.is_acc
+        if isinstance(names, str):
+            names = [names]
+        known = [s.name for s in self.sensors]
+        unknown = [n for n in names if n not in known]
+        if unknown or not names:
+            raise InputError(f"sensors: {unknown if unknown else 'an empty list'} is not a list of the "
+                             f"crossing's sensors ({', '.join(known)})")
+        rows = [known.index(n) for n in names]
+        return (tuple(self.sensors[r] for r in rows), np.ascontiguousarray(self.Ps[rows]),
+                np.ascontiguousarray(self.is_acc[rows]))
 
     def geometry(self) -> ContactGeometry:
         """Contact geometry of the nominal vehicles on the output grid (for inspection)."""

@@ -97,7 +97,6 @@ class IdentificationProblem:
     sensors: Sequence[str]
     measured: np.ndarray
     evaluations: int = 0
-    _sel: np.ndarray = field(init=False, repr=False)
     _scale: np.ndarray = field(init=False, repr=False)
     _band: float | None = field(init=False, repr=False, default=None)
     _sos: np.ndarray | None = field(init=False, repr=False, default=None)
@@ -108,7 +107,6 @@ class IdentificationProblem:
         missing = [s for s in self.sensors if s not in names]
         if missing:
             raise ValueError(f"no sensor(s) {missing} in the crossing (sensors: {', '.join(names)})")
-        self._sel = np.array([names.index(s) for s in self.sensors])
         m = np.asarray(self.measured, dtype=float)
         if m.shape != (len(self.sensors), self.crossing.time.size):
             raise ValueError(f"measured has shape {m.shape}, expected ({len(self.sensors)}, {self.crossing.time.size})")
@@ -182,8 +180,9 @@ class IdentificationProblem:
         """Simulated responses (B, S, T) of the identification's sensors."""
         values = np.atleast_2d(values)
         self.evaluations += values.shape[0]
-        res = self.crossing.simulate(values, names=self.names, record_states=False, strict=False)
-        return res.responses[:, self._sel, :]
+        res = self.crossing.simulate(values, names=self.names, record_states=False, strict=False,
+                                     sensors=self.sensors)          # only the measured channels
+        return res.responses
 
     def residuals(self, values: np.ndarray) -> np.ndarray:
         """Normalised residuals (B, S * T); rows of failed (non-finite) simulations are inf."""
