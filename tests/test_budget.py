@@ -36,7 +36,8 @@ def _no_limit_overrides(monkeypatch):
 @pytest.fixture(autouse=True)
 def kernels_cached(monkeypatch):
     from vbident import integrate
-    monkeypatch.setattr(integrate, "kernel_cached", lambda integrator: True)
+    monkeypatch.setattr(integrate, "version_cached", lambda dispatcher: True)
+    monkeypatch.setattr(integrate, "COMPILE_NOTICE", None)
 
 
 def scenario(tmp_path: Path, *edits: tuple[str, str], extra: str = "") -> Path:

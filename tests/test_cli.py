@@ -36,7 +36,8 @@ def kernels_cached(monkeypatch):
     not), so that stderr holds only what the command itself says."""
     from vbident import integrate
 
-    monkeypatch.setattr(integrate, "kernel_cached", lambda integrator: True)
+    monkeypatch.setattr(integrate, "version_cached", lambda dispatcher: True)
+    monkeypatch.setattr(integrate, "COMPILE_NOTICE", None)
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
@@ -94,7 +95,7 @@ def test_simulate_reports_what_it_wrote(tmp_path):
 def test_a_run_that_compiles_the_kernel_says_so_on_stderr(tmp_path, monkeypatch):
     from vbident import integrate
 
-    monkeypatch.setattr(integrate, "kernel_cached", lambda integrator: False)
+    monkeypatch.setattr(integrate, "version_cached", lambda dispatcher: False)
     result = run("simulate", EXAMPLE, "-o", tmp_path / "r.csv")
     assert result.exit_code == 0
     assert "compiling the exact simulation kernel (once per installation" in result.stderr

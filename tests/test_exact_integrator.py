@@ -6,8 +6,6 @@ modes far above the sampling rate.
 The whole-crossing comparison of every channel against an independent DOP853 solution of the
 same equations is in tests/test_reference_solver.py."""
 
-import os
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -176,18 +174,29 @@ def test_modes_far_above_the_sampling_rate_do_not_alias():
     assert err_no[1] > 10 * err[1]
 
 
-def test_the_kernel_cache_is_seen_once_a_kernel_has_been_compiled(tmp_path):
-    """``kernel_cached`` (the CLI's compile notice) is True once a process has compiled and
-    cached the kernel (numba writes its index next to the source), and tells the integrators
-    apart."""
-
-    Crossing(BeamBridge(**YY, modes=4), [Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)], [Sensor("d", "displacement", 12.5)],
-             dt=2e-3, duration=0.2).simulate()
-    assert integrate.kernel_cached("exact") is True
-    index = integrate.exact_version(0, 0)._cache._cache_file._index_path
-    assert os.path.basename(index).startswith("integrate._exact_kernel_with.locals.kernel-")
-    with pytest.raises(KeyError):
-        integrate.kernel_cached("euler")
+def test_the_compile_notice_fires_only_for_a_version_that_compiles(monkeypatch):
+    """``version_cached`` (behind the CLI's compile notice) is True for the kernel version a
+    simulation has used (in this process, and in numba's on-disk index: its code, its closure's
+    constants and this CPU), False for a version of the same code with other constants that was
+    never compiled; the simulator calls ``COMPILE_NOTICE`` only in the second case."""
+    said, used = [], []
+    announce = integrate.announce_compile
+    monkeypatch.setattr(integrate, "announce_compile", lambda d, name: (used.append(d), announce(d, name)))
+    car = Vehicle("sdof", {"mass": 5000.0, "stiffness": 1e6, "damping": 500.0}, speed=20.0)
+    Crossing(BeamBridge(**YY, modes=40), [car], [Sensor("d", "displacement", 12.5)], dt=2e-3,
+             duration=0.2).simulate()
+    assert len(used) == 1
+    used = used[0]                                          # the version the run called
+    assert integrate.version_cached(used) is True
+    probe = used._cache._index_key(None, used.targetctx.codegen())
+    assert any(tuple(k[1:]) == probe[1:] for k in used._cache._cache_file._load_index())   # on disk too
+    monkeypatch.setattr(integrate, "COMPILE_NOTICE", said.append)
+    never = integrate._exact_kernel_with(5, 3)              # the same code, constants no run uses
+    assert integrate.version_cached(never) is False
+    announce(used, "exact")
+    assert said == []
+    announce(never, "exact")
+    assert said == ["exact"]
 
 
 @pytest.mark.parametrize("zeta", [0.02, 1.0, 10.0, 1e3, simulate.MAX_DAMPING_RATIO])

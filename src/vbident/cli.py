@@ -113,7 +113,7 @@ def simulate(
     t0 = time.perf_counter()
     built = load_scenario(scenario)
     crossing = built.crossing()
-    _note_compile(crossing.integrator)
+    _note_compile()
     result = crossing.simulate()
     values = result.responses[0]
     if noise:
@@ -176,14 +176,22 @@ def modes(
     typer.echo(f"bridge ready in {elapsed:.2f} s")
 
 
-def _note_compile(integrator: str) -> None:
-    """Say so on stderr when this run will compile the ``integrator``'s simulation kernel (the
-    first run after an install; later runs load it from numba's cache)."""
+def _note_compile() -> None:
+    """Have the simulator say on stderr when this run is about to compile a simulation kernel
+    (the first run after an install; later runs load it from numba's cache): the notice comes
+    from the dispatch itself (``integrate.COMPILE_NOTICE``), once per kernel, only for the
+    versions the run really compiles."""
     from vbident import integrate
 
-    if not integrate.kernel_cached(integrator):
-        typer.echo(f"compiling the {integrator} simulation kernel (once per installation, "
-                   "20-60 s on two cores; later runs load it from the cache)", err=True)
+    said = set()
+
+    def notice(name: str) -> None:
+        if name not in said:
+            said.add(name)
+            typer.echo(f"compiling the {name} simulation kernel (once per installation, "
+                       "20-60 s on two cores; later runs load it from the cache)", err=True)
+
+    integrate.COMPILE_NOTICE = notice
 
 
 def _check_out(opt: str, value: Optional[Path], suffix: Optional[str]) -> None:
@@ -250,7 +258,7 @@ def _run_identification(built, measured_values, settings, console, posterior=Non
 
     from vbident.identify import identify
     crossing = built.crossing()
-    _note_compile(crossing.integrator)
+    _note_compile()
     spec = built.identification
     total = settings.stages * settings.generations
     with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(), TimeElapsedColumn(),
@@ -359,7 +367,7 @@ def calibrate(
 
     _check_out("-o/--output", output, ".npz")
     built = load_scenario(scenario)
-    _note_compile(built.integration()["integrator"])    # no crossing built just for this
+    _note_compile()
     console = Console(stderr=True)
     with console.status("calibrating") as status, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -430,7 +438,7 @@ def sensitivity(
     _check_out("-o/--output", output, ".png")
     built = load_scenario(scenario)
     crossing = built.crossing()
-    _note_compile(crossing.integrator)
+    _note_compile()
     result = run_sensitivity(crossing, default_parameters(built), step=step)   # InputError: reported
     typer.echo(result.table())
     _offscreen()
@@ -535,7 +543,7 @@ def demo(
                   f"C = 500 N s/m) at 10 m/s along route R2 of the 12 m slab bridge (50 modes, "
                   f"good road), measured at station S5 with {100 * noise:g} % noise (seed {seed}).")
     truth = built.crossing()
-    _note_compile(truth.integrator)
+    _note_compile()
     clean = truth.simulate()
     sel = [truth.sensors.index(next(s for s in truth.sensors if s.name == n)) for n in spec.sensors]
     measured = add_noise(clean.responses[0, sel], noise, seed)

@@ -43,7 +43,6 @@ reference the kernels are tested against.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from numba import njit, prange
@@ -1135,8 +1134,9 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
         integrate_lanes.run(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi,
                             nv_fixed, nc_fixed, outputs)
         return
-    exact_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control,
-                                      (pre, E1, E2, E3), quasi, outputs)
+    kernel = exact_version(nv_fixed, nc_fixed)
+    announce_compile(kernel, "exact")
+    kernel(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi, outputs)
 
 
 _NO_SPLIT = (False, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1, 1, 1)), np.zeros((1, 1, 1, 1)),
@@ -1397,17 +1397,31 @@ def _tyre_law(k, c, au, av, sums, V, r, rd):
     return -k * (au - sums[0] - r) - c * (av - sums[1] - V * sums[2] - rd)
 
 
-def kernel_cached(integrator: str) -> bool:
-    """Whether an integrator's compiled kernel is in numba's on-disk cache (its index file
-    exists), so that the first call of a process loads it in well under a second instead of
-    compiling it (15-20 s on the 2-core development machine for ``exact``; docs/performance.md).
-    A heuristic for a notice: an index written on another CPU or numba version also counts, and
-    the exact kernel's index stands for all its versions (:func:`fixed_sizes`)."""
-    if integrator == "exact":                       # one index for all its versions (fixed_sizes)
-        kernel = exact_version(0, 0)
-    else:
-        kernel = {"newmark": newmark_kernel, "rk4": rk4_kernel}[integrator]
-    try:
-        return os.path.exists(kernel._cache._cache_file._index_path)
-    except AttributeError:                          # numba internals changed: no notice
+COMPILE_NOTICE = None
+"""``None``, or a callable ``notice(name)`` that the simulator calls just before numba compiles
+one of the kernels in this process (not when it loads it from its on-disk cache): the command
+line sets it to print its notice on stderr (:func:`announce_compile`)."""
+
+
+def version_cached(dispatcher) -> bool:
+    """Whether calling this compiled kernel (a numba dispatcher, one version of a kernel: its
+    closure's constants are part of the key) will not compile it: it has run in this process,
+    or numba's on-disk index holds an entry for its code, its constants and this machine (CPU
+    name and features), and the index is fresh for the installed source. The signature is not
+    compared (each version is called with one). If numba's internals have changed: True (no
+    notice)."""
+    if dispatcher.overloads:
         return True
+    try:
+        cache = dispatcher._cache
+        probe = cache._index_key(None, dispatcher.targetctx.codegen())[1:]
+        return any(tuple(key[1:]) == probe for key in cache._cache_file._load_index())
+    except Exception:                               # numba internals changed: no notice
+        return True
+
+
+def announce_compile(dispatcher, name: str) -> None:
+    """Call :data:`COMPILE_NOTICE` with ``name`` if it is set and ``dispatcher`` is about to
+    compile (:func:`version_cached`)."""
+    if COMPILE_NOTICE is not None and not version_cached(dispatcher):
+        COMPILE_NOTICE(name)

@@ -25,6 +25,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from vbident import integrate
 from vbident.integrate import _contact_forces_outlined, _sensor_force_rows, _sensor_state_rows, _step_rows
 
 LANES = 128
@@ -108,8 +109,9 @@ def run(bridge, geometry, vehicles, state0, sensors, control, products, quasi, n
     dampers = bool(np.any(vehicles[15] != 0.0))
     gidx = geometry[5]
     mem = chunks(gidx, lane_count(gidx.size, numba.get_num_threads()))
-    lanes_version(nv_fixed, nc_fixed)(bridge, geometry, vehicles, state0, sensors, control,
-                                      (dampers,) + tuple(products[1:]), quasi, mem, outputs)
+    kernel = lanes_version(nv_fixed, nc_fixed)
+    integrate.announce_compile(kernel, "exact")
+    kernel(bridge, geometry, vehicles, state0, sensors, control, (dampers,) + tuple(products[1:]), quasi, mem, outputs)
 
 
 def lanes_version(nv_fixed: int, nc_fixed: int):

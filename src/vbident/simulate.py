@@ -434,6 +434,7 @@ class Crossing:
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
+            integrate.announce_compile(integrate.newmark_kernel, "newmark")
             integrate.newmark_kernel(
                 (self.omega, self.zeta),
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
@@ -444,6 +445,7 @@ class Crossing:
                 (h, substeps, n_int, record_states),
                 (resp, forces, ust, ast))
         else:
+            integrate.announce_compile(integrate.rk4_kernel, "rk4")
             integrate.rk4_kernel(
                 (self.omega, self.zeta),
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
