@@ -551,7 +551,7 @@ def modal_foh_coefficients(omega, zeta, h, quasi_static_above=np.inf):
         e, b1 + e, d1 + e / h, e / h]))
 
 
-def vehicle_foh_matrices(M, C, K, h, terms: int = 12):
+def vehicle_foh_matrices(M, C, K, h):
     """Exact one-step matrices of the vehicles' own linear system under a first-order-hold load.
 
     For ``M u'' + C u' + K u = f(t)`` with f linear over the step and z = (u, u'), E =
@@ -562,44 +562,73 @@ def vehicle_foh_matrices(M, C, K, h, terms: int = 12):
 
     with phi1(X) = sum X^k / (k+1)!, phi2(X) = sum X^k / (k+2)! (the response to a constant
     and to a ramp load; the top block row of Van Loan's augmented exponential
-    exp h [[E, B, 0], [0, 0, I/h], [0, 0, 0]], at a quarter of its size). Computed in the
-    balanced variables (velocities times h) by a Taylor series of phi2 (``terms`` terms, Horner)
-    at 2^-s hE with ||2^-s hE||_1 <= 1/2, then phi1 = I + X phi2, e^X = I + X phi1, and s
-    doublings, phi2(2X) = (phi1 + phi2 (e^X + I)) / 4, phi1(2X) = phi1 (e^X + I) / 2,
-    e^{2X} = (e^X)^2. Batched: M, C, K (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
+    exp h [[E, B, 0], [0, 0, I/h], [0, 0, 0]], at a quarter of its size). Computed in balanced
+    variables, the velocities divided by each member's w = sqrt(||M^-1 K||_1) (its highest
+    natural frequency, roughly; 1 / h for a free body), so that X = S hE S^-1 has blocks
+    h w I and -(h / w) M^-1 K of one size, about w h (0.05-0.5 for road vehicles at 1 ms), and
+    then by a Taylor series of phi2 (Horner) at 2^-s X with ||2^-s X||_1 <= 1/2, as many terms
+    as make the first one left out below 2^-56 of the sum (a group's largest norm decides:
+    6-12 terms), phi1 = I + X phi2, e^X = I + X phi1, and s doublings, phi2(2X) = (phi1 +
+    phi2 (e^X + I)) / 4, phi1(2X) = phi1 (e^X + I) / 2, e^{2X} = (e^X)^2. Batched: M, C, K
+    (B, nv, nv); returns Phi (B, 2nv, 2nv), G0, G1 (B, 2nv, nv).
     """
     B, nv, _ = M.shape
     n2 = 2 * nv
     Minv = np.linalg.inv(M)
-    X = np.zeros((B, n2, n2))                      # S (hE) S^-1 with S = diag(I, h I)
-    X[:, :nv, nv:] = np.eye(nv)
-    X[:, nv:, :nv] = -(h * h) * (Minv @ K)
-    X[:, nv:, nv:] = -h * (Minv @ C)
+    MK, MC = Minv @ K, Minv @ C
+    stiff = np.abs(MK).sum(axis=-2).max(axis=-1)
+    w = np.where(stiff > 0, np.sqrt(np.where(stiff > 0, stiff, 1.0)), 1.0 / h)       # (B,)
+    X = np.zeros((B, n2, n2))                      # S (hE) S^-1 with S = diag(I, I / w)
+    X[:, :nv, nv:] = (h * w)[:, None, None] * np.eye(nv)
+    X[:, nv:, :nv] = -(h / w)[:, None, None] * MK
+    X[:, nv:, nv:] = -h * MC
     norms = np.abs(X).sum(axis=-2).max(axis=-1)
     doublings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
-    eye = np.eye(n2)
+    scaled = norms / 2.0**doublings                 # <= 1/2
     Ex, P1, P2 = np.empty_like(X), np.empty_like(X), np.empty_like(X)
     for d in np.unique(doublings):
         sel = doublings == d
         Y = X[sel] / 2.0**d
-        p2 = np.broadcast_to(eye / math.factorial(terms + 2), Y.shape).copy()
-        for k in range(terms - 1, -1, -1):
-            p2 = Y @ p2 + eye / math.factorial(k + 2)
-        p1 = eye + Y @ p2
-        ex = eye + Y @ p1
+        terms = _taylor_terms(float(scaled[sel].max()))
+        p2 = np.zeros_like(Y)
+        _add_to_diagonals(p2, 1.0 / math.factorial(terms + 2))
+        for k in range(terms - 1, -1, -1):           # p2 <- Y p2 + I / (k+2)!, the identity on the diagonal
+            p2 = Y @ p2
+            _add_to_diagonals(p2, 1.0 / math.factorial(k + 2))
+        p1 = Y @ p2
+        _add_to_diagonals(p1, 1.0)
+        ex = Y @ p1
+        _add_to_diagonals(ex, 1.0)
         for _ in range(d):
-            exI = ex + eye
+            exI = ex.copy()
+            _add_to_diagonals(exI, 1.0)
             p2 = 0.25 * (p1 + p2 @ exI)
             p1 = 0.5 * (p1 @ exI)
             ex = ex @ ex
         Ex[sel], P1[sel], P2[sel] = ex, p1, p2
-    sv = np.ones(n2)
-    sv[nv:] = h
-    Phi = Ex * sv[None, None, :] / sv[None, :, None]            # S^-1 e^X S
-    hMinv = h * Minv                                             # the velocity block of S B
-    Ga = h * (P1[:, :, nv:] @ hMinv) / sv[None, :, None]
-    Gb = h * (P2[:, :, nv:] @ hMinv) / sv[None, :, None]
+    sv = np.ones((B, n2))
+    sv[:, nv:] = 1.0 / w[:, None]
+    Phi = Ex * sv[:, None, :] / sv[:, :, None]                  # S^-1 e^X S
+    SB = Minv / w[:, None, None]                                # the velocity block of S B
+    Ga = h * (P1[:, :, nv:] @ SB) / sv[:, :, None]
+    Gb = h * (P2[:, :, nv:] @ SB) / sv[:, :, None]
     return np.ascontiguousarray(Phi), np.ascontiguousarray(Ga - Gb), np.ascontiguousarray(Gb)
+
+
+def _add_to_diagonals(A: np.ndarray, c: float) -> None:
+    """A[b] += c I for every matrix of the stack A (B, n, n), in place."""
+    r = np.arange(A.shape[-1])
+    A[:, r, r] += c
+
+
+def _taylor_terms(norm: float) -> int:
+    """Terms of phi2's Taylor series (up to X^terms / (terms + 2)!) for ||X||_1 <= norm <= 1/2:
+    the fewest with the first term left out, norm^(terms+1) / (terms+3)!, at most 2^-56 of the
+    series' leading term 1/2 (12 at 1/2, as the fixed count before; 6 at 0.01)."""
+    terms = 1
+    while terms < 12 and norm ** (terms + 1) / math.factorial(terms + 3) > 2.0**-57:
+        terms += 1
+    return terms
 
 
 def kink_corrections(omega, zeta, h, e, x, V, dN, x_start, x_end):
