@@ -64,15 +64,23 @@ def measure(src: Path, case: str, threads: int, repeat: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def main() -> None:
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+def command_line(argv: list[str]):
+    """The positional arguments of ``argv`` (a list, emptied of each option's value as the
+    option is read) and ``option(name, default)``, the value after ``--name``."""
+    args = [a for a in argv if not a.startswith("--")]
+
     def option(name, default):
-        if name not in sys.argv:
+        if name not in argv:
             return default
-        value = sys.argv[sys.argv.index(name) + 1]
+        value = argv[argv.index(name) + 1]
         args.remove(value)
         return value
 
+    return args, option
+
+
+def main() -> None:
+    args, option = command_line(sys.argv[1:])
     repeat = int(option("--repeat", 3))
     rounds = int(option("--rounds", 2))
     thread_counts = [int(t) for t in option("--threads", "1,2").split(",")]

@@ -21,7 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench_compare import export
+from bench_compare import command_line, export
 
 MEASURE = r"""
 import json, sys, time
@@ -62,15 +62,7 @@ def measure(src: Path, seed: int) -> dict:
 
 
 def main() -> None:
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-
-    def option(name, default):
-        if name not in sys.argv:
-            return default
-        value = sys.argv[sys.argv.index(name) + 1]
-        args.remove(value)
-        return value
-
+    args, option = command_line(sys.argv[1:])
     seeds = [int(s) for s in option("--seeds", "1,2,3,4,5,6,7,8").split(",")]
     rounds = int(option("--rounds", 2))
     before = args[0] if args else "HEAD~1"

@@ -1438,10 +1438,10 @@ def version_cached(dispatcher) -> bool:
     or numba's on-disk index holds an entry for its code, its constants and this machine (CPU
     name and features), and the index is fresh for the installed source. The signature is not
     compared (each version is called with one). If numba's internals have changed: True (no
-    notice)."""
-    if dispatcher.overloads:
-        return True
+    notice; also for anything that is not a numba dispatcher, such as a test's wrapper)."""
     try:
+        if dispatcher.overloads:
+            return True
         cache = dispatcher._cache
         probe = cache._index_key(None, dispatcher.targetctx.codegen())[1:]
         return any(tuple(key[1:]) == probe for key in cache._cache_file._load_index())
