@@ -241,3 +241,29 @@ def test_a_subset_of_sensors_gives_the_full_runs_rows_and_bad_names_are_named():
             np.testing.assert_array_equal(part.contact_forces, full.contact_forces)
     with pytest.raises(InputError, match=r"\['x'\].*d, a, e"):
         cr.simulate(sensors=["a", "x"])
+
+
+def test_four_wheel_closed_form_solve_equals_elimination_and_refuses_what_it_must():
+    """``_all_in_contact4`` (the trucks' contact solve, adj(H) f0 / det H) against numpy's LU
+    solve and the kernels' elimination on diagonally dominant and strongly coupled H; False
+    for a tensile force, a singular H and a NaN, as the elimination."""
+    from vbident.integrate import _all_in_contact, _all_in_contact4
+
+    rng = np.random.default_rng(3)
+    F, G = np.empty(4), np.empty(4)
+    work, rhs = np.empty((4, 4)), np.empty(4)
+    for coupling in (0.05, 0.5, 0.9):
+        for _ in range(50):
+            Z = rng.normal(size=(4, 4))
+            H = np.eye(4) + coupling * Z / np.abs(Z).sum(axis=1, keepdims=True)
+            f0 = H @ rng.uniform(1e3, 1e5, 4)             # compressive forces by construction
+            assert _all_in_contact4(H, f0, F) and _all_in_contact(H, f0, G, work, rhs)
+            ref = np.linalg.solve(H, f0)
+            np.testing.assert_allclose(F, ref, rtol=1e-12)
+            np.testing.assert_allclose(F, G, rtol=1e-12)
+    H = np.eye(4) + 0.2 * rng.normal(size=(4, 4))
+    f0 = H @ np.array([1e4, -1e3, 2e4, 3e4])              # wheel 1 would pull
+    assert not _all_in_contact4(H, f0, F)
+    assert not _all_in_contact4(np.zeros((4, 4)), np.ones(4), F)
+    H[2, 3] = np.nan
+    assert not _all_in_contact4(H, np.ones(4), F)

@@ -185,6 +185,50 @@ def _all_in_contact(H, f0, F, work, rhs):
     return True
 
 
+@njit(cache=True, inline="always")
+def _all_in_contact4(H, f0, F):
+    """:func:`_all_in_contact` for four wheels (the two-axle trucks) in closed form: F = adj(H)
+    f0 / det(H) from the 2 x 2 minors of H's upper and lower row pairs (Laplace's expansion by
+    complementary minors). About 100 independent multiply-adds and one division, where the
+    elimination is a chain of four dependent pivots and ten divisions: 11 % less kernel time for
+    the truck (docs/performance.md, "eighth session"). H = I + k Z + c Z' is dominated by its
+    diagonal, so its determinant is of order one; a vanishing one returns False (the active
+    set, with pivoting, then solves). True when every force comes out compressive and finite."""
+    a00, a01, a02, a03 = H[0, 0], H[0, 1], H[0, 2], H[0, 3]
+    a10, a11, a12, a13 = H[1, 0], H[1, 1], H[1, 2], H[1, 3]
+    a20, a21, a22, a23 = H[2, 0], H[2, 1], H[2, 2], H[2, 3]
+    a30, a31, a32, a33 = H[3, 0], H[3, 1], H[3, 2], H[3, 3]
+    s0 = a00 * a11 - a10 * a01
+    s1 = a00 * a12 - a10 * a02
+    s2 = a00 * a13 - a10 * a03
+    s3 = a01 * a12 - a11 * a02
+    s4 = a01 * a13 - a11 * a03
+    s5 = a02 * a13 - a12 * a03
+    c5 = a22 * a33 - a32 * a23
+    c4 = a21 * a33 - a31 * a23
+    c3 = a21 * a32 - a31 * a22
+    c2 = a20 * a33 - a30 * a23
+    c1 = a20 * a32 - a30 * a22
+    c0 = a20 * a31 - a30 * a21
+    det = s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
+    if not abs(det) > 1e-300:                        # singular, or NaN
+        return False
+    f_0, f_1, f_2, f_3 = f0[0], f0[1], f0[2], f0[3]
+    r = 1.0 / det
+    F[0] = ((a11 * c5 - a12 * c4 + a13 * c3) * f_0 + (-a01 * c5 + a02 * c4 - a03 * c3) * f_1
+            + (a31 * s5 - a32 * s4 + a33 * s3) * f_2 + (-a21 * s5 + a22 * s4 - a23 * s3) * f_3) * r
+    F[1] = ((-a10 * c5 + a12 * c2 - a13 * c1) * f_0 + (a00 * c5 - a02 * c2 + a03 * c1) * f_1
+            + (-a30 * s5 + a32 * s2 - a33 * s1) * f_2 + (a20 * s5 - a22 * s2 + a23 * s1) * f_3) * r
+    F[2] = ((a10 * c4 - a11 * c2 + a13 * c0) * f_0 + (-a00 * c4 + a01 * c2 - a03 * c0) * f_1
+            + (a30 * s4 - a31 * s2 + a33 * s0) * f_2 + (-a20 * s4 + a21 * s2 - a23 * s0) * f_3) * r
+    F[3] = ((-a10 * c3 + a11 * c1 - a12 * c0) * f_0 + (a00 * c3 - a01 * c1 + a02 * c0) * f_1
+            + (-a30 * s3 + a31 * s1 - a32 * s0) * f_2 + (a20 * s3 - a21 * s1 + a22 * s0) * f_3) * r
+    for j in range(4):
+        if not 0.0 <= F[j] < np.inf:                 # tensile, NaN or infinite
+            return False
+    return True
+
+
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
 def newmark_kernel(bridge, geometry, vehicles, state0, sensors, control, outputs):
     """Newmark average acceleration, condensed on the contact forces (see module docstring).
@@ -1032,6 +1076,9 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                         H[j, j] += 1.0
                 if nc == 1 and H[0, 0] > 0.0:            # one wheel: F = max(f0 / H, 0), the active set's answer
                     F[0] = max(f0[0] / H[0, 0], 0.0)
+                elif nc == 4:                                # the two-axle trucks: closed form
+                    if not _all_in_contact4(H, f0, F):
+                        _contact_forces_outlined(H, f0, active, F, work, piv, idx)
                 elif not _all_in_contact(H, f0, F, work, piv):
                     _contact_forces_outlined(H, f0, active, F, work, piv, idx)
                 # ---- the state at t_{n+1}: p = -N^T F, q = xi* + b1 p, q' = xi'* + e p_n / h + d1 p,
