@@ -418,7 +418,7 @@ class Crossing:
             pre = integrate.precomputes(B_, geo.N.shape[0], nv, veh.k.shape[1])
             dampers = bool(np.any(veh.c != 0))
             E1, E2, E3 = self._products(geo, h, cb, dampers) if pre else (np.zeros((1, 1, 1, 1)),) * 3
-            split = (self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers, Ps, is_acc)
+            split = (self._split(geo, h, cb, (ev_step, ev_kx, ev_kv), substeps, dampers, chosen, Ps, is_acc)
                      if pre else None)
             integrate.exact_kernel(
                 (self.omega, self.zeta, cb),
@@ -487,18 +487,19 @@ class Crossing:
             geo.N, geo.dN, cb[9], cb[10], dampers))
 
     def _split(self, geo: ContactGeometry, h: float, cb: np.ndarray, kinks: tuple, out_every: int,
-               dampers: bool, Ps: np.ndarray, is_acc: np.ndarray):
+               dampers: bool, chosen: tuple, Ps: np.ndarray, is_acc: np.ndarray):
         """:func:`vbident.integrate.quasi_static_split` of a contact geometry and step for the
-        sensor rows ``Ps, is_acc`` (None when no mode is quasi-static at this step, or
-        ``QUASI_STATIC_SPLIT`` is off)."""
+        ``chosen`` sensors, whose rows are ``Ps, is_acc`` (None when no mode is quasi-static at
+        this step, or ``QUASI_STATIC_SPLIT`` is off)."""
         if not QUASI_STATIC_SPLIT:
             return None
-        key = (h, out_every, dampers, Ps.tobytes(), is_acc.tobytes())
+        key = (h, out_every, dampers, tuple(sensor.name for sensor in chosen))
         return self._per_geometry("split", geo, key, lambda: integrate.quasi_static_split(
             cb, geo.N, geo.dN, *kinks, Ps, is_acc, self.zeta, out_every, dampers))
 
     def _chosen_sensors(self, names: Sequence[str] | None):
-        """The sensors ``simulate(sensors=names)`` computes, with their rows of ``Ps, is_acc``."""
+        """The sensors ``simulate(sensors=names)`` computes (a single name may be given as a
+        string), with their rows of ``Ps, is_acc``."""
         if names is None:
             return self.sensors, self.Ps, self.is_acc
         if isinstance(names, str):
