@@ -255,6 +255,54 @@ def test_polish_tolerance_ends_the_round_off_tail_on_noisy_records(slab):
             Settings(polish_tolerance=bad)
 
 
+class _Valley:
+    """A curved valley, r = (100 (z1 - g(z0)), c + d (1 - z0)) with g = 0.5 + 0.3 sin 6 z0,
+    whose floor J = (c + d (1 - z0))^2 falls slowly along z0; the polish follows the curve in
+    short steps (scipy's trust region)."""
+
+    def __init__(self, c, d):
+        self.c, self.d, self.evaluations = c, d, 0
+
+    def values_of(self, z):
+        return np.atleast_2d(z)
+
+    def residuals(self, Z):
+        self.evaluations += len(Z)
+        g = 0.5 + 0.3 * np.sin(6 * Z[:, 0])
+        return np.column_stack([100 * (Z[:, 1] - g), self.c + self.d * (1 - Z[:, 0])])
+
+
+def test_polish_stall_ends_a_crawl_far_above_the_target_and_nothing_else():
+    """polish_stall: with a target, a polish whose objective falls by less than 1e-4 of itself
+    over ``polish_stall`` iterations while it is still 1e3x above the target stops (the paper's
+    truck from acceleration, seed 3, crawled 400 iterations so along a wrong basin's floor at
+    J = 0.05985). Without a target, with the rule off, with a floor that falls faster, and on
+    a valley that leads to the target, the polish goes on as before."""
+    from vbident.identify.optimize import STALL_DECREASE, Trace, polish, stalled
+
+    def run(c, d, **kw):
+        trace = Trace()
+        z, f = polish(_Valley(c, d), Settings(**kw), np.array([0.05, 0.6]), trace)
+        return len(trace.best), z, f
+
+    n, z, f = run(0.2, 1e-6, target=1e-20)                 # the floor: -2e-7 relative per iteration
+    assert 10 < n <= 20, n                                  # the window and a few steps to reach the floor
+    assert z[0] < 0.1 and f == pytest.approx(0.04, rel=1e-4)
+    for kw in ({"target": 0.0}, {"target": 1e-20, "polish_stall": 0}):
+        assert run(0.2, 1e-6, **kw)[0] == 400               # walks on to polish_iterations
+    assert run(0.2, 1e-2, target=1e-20)[0] == 400           # falling faster than the threshold
+    n, z, f = run(0.0, 1.0, target=1e-20)                   # the valley leads to J = 0: reached
+    assert f <= 1e-20 and z[0] == pytest.approx(1.0) and n > 30, (n, z, f)
+    # the rule itself: the window's decrease, the factor above the target
+    assert stalled([1.0] * 11, Settings(target=1e-6)) and not stalled([1.0] * 10, Settings(target=1e-6))
+    assert not stalled([1.0] * 11, Settings(target=2e-3))   # within 1e3x the target: the polish goes on
+    assert not stalled([1.0] + [1.0 - 2 * STALL_DECREASE] * 10, Settings(target=1e-6))
+    assert Settings(polish_stall=3).polish_stall == 3
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="polish_stall must be a whole number"):
+            Settings(polish_stall=bad)
+
+
 def test_log_space_rule_and_transform():
     p = Parameter(0, "mass", 500.0, 50000.0)
     assert p.log                                             # two decades: log space

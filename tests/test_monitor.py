@@ -356,13 +356,14 @@ def test_the_scenario_can_set_the_local_start_and_the_noise_target(tmp_path):
     from vbident.scenario import load_scenario
     base = Path(vbident.__file__).parent / "examples" / "paper_identify.toml"
     text = base.read_text().replace("[identify]\n", "[identify]\nlocal_start = true\nnoise_target = 1.2\n"
-                                      "polish_tolerance = 1e-6\n", 1)
+                                      "polish_tolerance = 1e-6\npolish_stall = 5\n", 1)
     (tmp_path / "s.toml").write_text(text)
     built = load_scenario(tmp_path / "s.toml").identification
     st = built.settings()
-    assert st.local_start and st.noise_target == 1.2 and st.polish_tolerance == 1e-6
+    assert st.local_start and st.noise_target == 1.2 and st.polish_tolerance == 1e-6 and st.polish_stall == 5
     assert "polish_tolerance" in built.keys_given                                # the monitor keeps it
-    for key, bad in (("noise_target = 1.2", "noise_target = -1"), ("polish_tolerance = 1e-6", "polish_tolerance = 2")):
+    for key, bad in (("noise_target = 1.2", "noise_target = -1"), ("polish_tolerance = 1e-6", "polish_tolerance = 2"),
+                     ("polish_stall = 5", "polish_stall = -1")):
         (tmp_path / "bad.toml").write_text(text.replace(key, bad))
         with pytest.raises(ScenarioError, match=bad.split(" ")[0]):
             load_scenario(tmp_path / "bad.toml")

@@ -431,6 +431,7 @@ class IdentifySpec(_Section):
     polish: bool | None = None
     polish_iterations: PosInt | None = None
     polish_tolerance: Annotated[float, Field(gt=0, lt=1)] | None = None
+    polish_stall: Annotated[int, Field(ge=0)] | None = None
     initial_spread: Annotated[float, Field(gt=0, allow_inf_nan=True)] | None = None   # inf: Latin hypercube
     restarts: PosInt | None = None
     restart_tolerance: NonNegFloat | None = None

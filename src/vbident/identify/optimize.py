@@ -48,6 +48,13 @@
   It stops when an accepted step lowers the objective by less than ``polish_tolerance`` times
   the objective (scipy's ``ftol``; default 1e-14, round-off: the flat valleys of Table 7 need
   it), after ``polish_iterations`` evaluations, or at the target.
+* ``polish_stall`` -- with a ``target``, the polish also stops when over this many of its
+  iterations (default 10; 0: off) the objective fell by less than ``STALL_DECREASE`` (1e-4) of
+  itself while it is still above ``STALL_ABOVE_TARGET`` (1e3) times the target: it is walking
+  the floor of a basin that the target says is not the optimum (the paper's truck from
+  acceleration, seed 3, crawled 400 iterations along J = 0.05985 so), and the next start
+  should have the simulations. Without a target (Table 7's flat valley at J ~ 2e-7 needs its
+  200-250 iterations) it never acts.
 
 Every population is evaluated in one batched simulation (pymoo ``Problem`` with vectorised
 ``_evaluate``). Each run owns ``numpy.random.default_rng(seed)`` and pymoo's ``seed``: the same
@@ -77,6 +84,7 @@ class Settings:
     polish: bool = True
     polish_iterations: int = 400
     polish_tolerance: float = 1e-14
+    polish_stall: int = 10
     initial_spread: float = 0.15
     seed: int = 1
     restarts: int = 1
@@ -106,6 +114,10 @@ class Settings:
         if not (0.0 < self.polish_tolerance < 1.0):
             raise ValueError(f"polish_tolerance must be in (0, 1) (the relative decrease of the objective "
                              f"below which the polish stops), got {self.polish_tolerance!r}")
+        if isinstance(self.polish_stall, bool) or int(self.polish_stall) != self.polish_stall \
+                or self.polish_stall < 0:
+            raise ValueError(f"polish_stall must be a whole number of polish iterations >= 0 (0: off), "
+                             f"got {self.polish_stall!r}")
         if self.local_start and not self.polish:
             raise ValueError("local_start needs polish = true (the first start is a polish of the initial values)")
         cuts = tuple(float(c) for c in self.continuation)
@@ -254,6 +266,7 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
 
     cache: dict = {}
     best = [np.clip(z, 0.0, 1.0), np.inf]
+    bests: list[float] = []                          # the best objective after each iteration
 
     def fun(x):
         key = x.tobytes()
@@ -266,7 +279,10 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
             if f < best[1]:
                 best[0], best[1] = np.array(x, dtype=float), f
                 if f <= settings.target:
-                    raise _TargetReached
+                    raise _StopPolish
+            bests.append(best[1])
+            if stalled(bests, settings):
+                raise _StopPolish
         return cache[key][0]
 
     def jac(x):
@@ -277,11 +293,28 @@ def polish(problem, settings: Settings, z: np.ndarray, trace: Trace,
         sol = least_squares(fun, best[0], jac=jac, bounds=(0.0, 1.0), method="trf",
                             x_scale="jac", xtol=1e-12, ftol=settings.polish_tolerance, gtol=1e-14,
                             max_nfev=settings.polish_iterations)
-    except _TargetReached:
+    except _StopPolish:
         return best[0], best[1]
     f = float(2 * sol.cost)
     return sol.x, f
 
 
-class _TargetReached(Exception):
-    """The polish reached ``Settings.target``: stop."""
+STALL_DECREASE = 1e-4
+"""``Settings.polish_stall``: the relative decrease of the objective over the window below
+which a polish far above its target has stalled."""
+STALL_ABOVE_TARGET = 1e3
+"""``Settings.polish_stall`` acts only while the objective is above this multiple of the target."""
+
+
+def stalled(bests: list[float], settings: Settings) -> bool:
+    """Has the polish stalled far above its target? ``bests``: the best objective after each
+    iteration so far (``Settings.polish_stall``)."""
+    window = int(settings.polish_stall)
+    if window <= 0 or settings.target <= 0 or len(bests) <= window:
+        return False
+    old, now = bests[-1 - window], bests[-1]
+    return now > STALL_ABOVE_TARGET * settings.target and old - now <= STALL_DECREASE * old
+
+
+class _StopPolish(Exception):
+    """The polish reached ``Settings.target`` or stalled far above it: stop with the best point."""
