@@ -190,6 +190,7 @@ class Crossing:
         self._geometry_cache: dict = {}
         self._modal_steps: dict = {}
         self._derived: dict = {}
+        self._v_max: dict = {}
 
     def check_budget(self, batch: int = 1, *, substeps: int | None = None, geometries: int = 1,
                      record_states: bool = True, substeps_from: str = "given") -> None:
@@ -328,8 +329,11 @@ class Crossing:
 
         # distinct kinematics -> one geometry each
         kin = _kinematic_rows(self.vehicles, per, veh)
-        uniq, gidx = np.unique(kin, axis=0, return_inverse=True)
-        gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
+        if np.all(kin == kin[:1]):                      # one geometry (an identification of
+            uniq, gidx = kin[:1], np.zeros(B, dtype=np.int64)   # mechanical parameters): no sort
+        else:
+            uniq, gidx = np.unique(kin, axis=0, return_inverse=True)
+            gidx = np.ascontiguousarray(gidx.ravel(), dtype=np.int64)
         wv, dv = veh.wheel_vehicle, veh.dof_vehicle
         G = uniq.shape[0]
         self.check_budget(B, geometries=G, record_states=record_states)
@@ -353,8 +357,12 @@ class Crossing:
         if self.integrator == "exact" and substeps is None and bool(np.any(self.is_acc)):
             n_road = float(self.road.bandwidth)
             if n_road > 0:
-                v_max = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
-                substeps = _whole(2 * np.pi * n_road * v_max * self.dt / ROAD_PHASE_PER_STEP)
+                key = (uniq.tobytes(), uniq.shape)
+                if key not in self._v_max:             # the fastest wheel's speed, per kinematics
+                    if len(self._v_max) >= GEOMETRY_CACHE:
+                        self._v_max.pop(next(iter(self._v_max)))
+                    self._v_max[key] = float(np.abs(self._kinematics(uniq, nc, wv, dv, self.time)[1]).max())
+                substeps = _whole(2 * np.pi * n_road * self._v_max[key] * self.dt / ROAD_PHASE_PER_STEP)
         if substeps is not None and substeps != self.substeps:     # chosen here: check it first
             self.check_budget(B, substeps=substeps, geometries=G, record_states=record_states,
                               substeps_from=f"chosen by {self.integrator}"
