@@ -5,9 +5,13 @@ S5 acceleration on the 12 m slab, noise-free, bounds 0.1x-10x, DE 20 x 10 x 3 wi
 starts, target J <= 1e-20; issue 16's target: <= 3 s), each seed run by each revision in a
 fresh subprocess, the revisions alternating seed by seed and round by round (the shared
 machine's speed drifts by tens of per cent within minutes); each cell is the best wall time of
-the rounds, with the simulation count (the same in both revisions when only speed changed).
+the rounds, with that run's CPU time (both cores; what the process got, so less sensitive to
+the shared machine's other tenants than the wall time) and its simulation count (the same in
+both revisions when only speed changed).
 The revisions' ``src`` are exported as in bench_compare.py; each subprocess first simulates a
-batch untimed (compiling or loading the kernels).
+batch untimed (compiling or loading the kernels) and imports the optimisers' modules (pymoo,
+scipy.optimize: 0.3 s in the first identification of a process, once per process as the
+kernels' load; since 2026-12-20, ninth session).
 
     python benchmarks/bench_identify_compare.py [REV_BEFORE] [REV_AFTER] [--seeds 1,2,...,8] [--rounds R]
 """
@@ -42,12 +46,13 @@ true = {n: truck.params[n] for n in names}
 measured = crossing.simulate().responses[0, [1]]
 crossing.simulate(np.array([[v * (1 + 0.01 * i) for v in true.values()] for i in range(12)]),
                   names=[(0, n) for n in names], record_states=False)       # compile or load, warm
+import pymoo.algorithms.soo.nonconvex.de, pymoo.optimize, scipy.optimize   # loaded once per process
 params = [Parameter(0, n, 0.1 * v, 10 * v, initial=v / 3, true=v) for n, v in true.items()]
 settings = Settings(optimizer="de", seed=seed, population=20, generations=10, stages=3, restarts=6, target=1e-20)
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 res = identify(crossing, params, ["S5_a"], measured, settings)
-wall = time.perf_counter() - t0
-print(json.dumps({"wall": wall, "evaluations": res.evaluations,
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+print(json.dumps({"wall": wall, "cpu": cpu, "evaluations": res.evaluations,
                   "error": max(p.error_pct for p in res.parameters)}))
 """
 
@@ -71,7 +76,7 @@ def main() -> None:
         srcs = {"before": export(before, Path(tmp)), "after": export(after, Path(tmp))}
         print(f"# truck identification, ten parameters, {os.cpu_count()} cores; before = {before}, "
               f"after = {after or 'working tree'}; best of {rounds} fresh processes, alternating")
-        print("| seed | before: wall s (simulations) | after: wall s (simulations) | after / before | "
+        print("| seed | before: wall s (cpu s, simulations) | after: wall s (cpu s, simulations) | after / before | "
               "largest error after (%) |")
         print("|---|---|---|---|---|")
         totals = {"before": 0.0, "after": 0.0}
@@ -84,7 +89,7 @@ def main() -> None:
                         best[k] = r
             for k in totals:
                 totals[k] += best[k]["wall"]
-            cells = [f"{best[k]['wall']:.2f} ({best[k]['evaluations']:,})" for k in ("before", "after")]
+            cells = [f"{best[k]['wall']:.2f} ({best[k]['cpu']:.2f}, {best[k]['evaluations']:,})" for k in ("before", "after")]
             print(f"| {seed} | {cells[0]} | {cells[1]} | {best['after']['wall'] / best['before']['wall']:.2f} | "
                   f"{best['after']['error']:.1e} |", flush=True)
         print(f"| all | {totals['before']:.1f} | {totals['after']:.1f} | {totals['after'] / totals['before']:.2f} | |")
