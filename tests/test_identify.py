@@ -274,15 +274,16 @@ class _Valley:
 
 def test_polish_stall_ends_a_crawl_far_above_the_target_and_nothing_else():
     """polish_stall: with a target, a polish whose objective falls by less than 1e-4 of itself
-    over ``polish_stall`` iterations while it is still 1e3x above the target stops (the paper's
-    truck from acceleration, seed 3, crawled 400 iterations so along a wrong basin's floor at
-    J = 0.05985). Without a target, with the rule off, with a floor that falls faster, and on
-    a valley that leads to the target, the polish goes on as before."""
+    over ``polish_stall`` iterations while it is still 1e3x above the target and above 1 % of
+    where the polish began stops (the paper's truck from acceleration, seed 3, crawled 400
+    iterations so along a wrong basin's floor at J = 0.05985, from 0.0748). Without a target,
+    with the rule off, with a floor that falls faster, after the polish took the objective down
+    by more than 100x, and on a valley that leads to the target, the polish goes on as before."""
     from vbident.identify.optimize import STALL_DECREASE, Trace, polish, stalled
 
-    def run(c, d, **kw):
+    def run(c, d, z1=0.6, **kw):
         trace = Trace()
-        z, f = polish(_Valley(c, d), Settings(**kw), np.array([0.05, 0.6]), trace)
+        z, f = polish(_Valley(c, d), Settings(**kw), np.array([0.05, z1]), trace)
         return len(trace.best), z, f
 
     n, z, f = run(0.2, 1e-6, target=1e-20)                 # the floor: -2e-7 relative per iteration
@@ -291,10 +292,12 @@ def test_polish_stall_ends_a_crawl_far_above_the_target_and_nothing_else():
     for kw in ({"target": 0.0}, {"target": 1e-20, "polish_stall": 0}):
         assert run(0.2, 1e-6, **kw)[0] == 400               # walks on to polish_iterations
     assert run(0.2, 1e-2, target=1e-20)[0] == 400           # falling faster than the threshold
+    assert run(0.2, 1e-6, z1=0.1, target=1e-20)[0] == 400   # from J = 2,400: the floor is < 1 % of the start
     n, z, f = run(0.0, 1.0, target=1e-20)                   # the valley leads to J = 0: reached
     assert f <= 1e-20 and z[0] == pytest.approx(1.0) and n > 30, (n, z, f)
     # the rule itself: the window's decrease, the factor above the target
     assert stalled([1.0] * 11, Settings(target=1e-6)) and not stalled([1.0] * 10, Settings(target=1e-6))
+    assert not stalled([200.0] + [1.0] * 10, Settings(target=1e-6))   # 0.5 % of the polish's start
     assert not stalled([1.0] * 11, Settings(target=2e-3))   # within 1e3x the target: the polish goes on
     assert not stalled([1.0] + [1.0 - 2 * STALL_DECREASE] * 10, Settings(target=1e-6))
     assert Settings(polish_stall=3).polish_stall == 3

@@ -50,11 +50,13 @@
   it), after ``polish_iterations`` evaluations, or at the target.
 * ``polish_stall`` -- with a ``target``, the polish also stops when over this many of its
   iterations (default 10; 0: off) the objective fell by less than ``STALL_DECREASE`` (1e-4) of
-  itself while it is still above ``STALL_ABOVE_TARGET`` (1e3) times the target: it is walking
-  the floor of a basin that the target says is not the optimum (the paper's truck from
-  acceleration, seed 3, crawled 400 iterations along J = 0.05985 so), and the next start
-  should have the simulations. Without a target (Table 7's flat valley at J ~ 2e-7 needs its
-  200-250 iterations) it never acts.
+  itself while it is still above ``STALL_ABOVE_TARGET`` (1e3) times the target and above
+  ``STALL_OF_START`` (1 %) of the polish's first objective: it is walking the floor of a basin
+  that the target says is not the optimum (the paper's truck from acceleration, seed 3, crawled
+  400 iterations along J = 0.05985 so, from 0.0748), and the next start should have the
+  simulations. A polish that has already taken its objective down by orders of magnitude is
+  in the optimum's basin and goes on (Table 8 from strain, near round-off). Without a target
+  (Table 7's flat valley at J ~ 2e-7 needs its 200-250 iterations) it never acts.
 
 Every population is evaluated in one batched simulation (pymoo ``Problem`` with vectorised
 ``_evaluate``). Each run owns ``numpy.random.default_rng(seed)`` and pymoo's ``seed``: the same
@@ -304,6 +306,9 @@ STALL_DECREASE = 1e-4
 which a polish far above its target has stalled."""
 STALL_ABOVE_TARGET = 1e3
 """``Settings.polish_stall`` acts only while the objective is above this multiple of the target."""
+STALL_OF_START = 1e-2
+"""... and above this share of the polish's first objective (a polish that took it down by more
+is in the optimum's basin, however slowly it goes on)."""
 
 
 def stalled(bests: list[float], settings: Settings) -> bool:
@@ -313,7 +318,8 @@ def stalled(bests: list[float], settings: Settings) -> bool:
     if window <= 0 or settings.target <= 0 or len(bests) <= window:
         return False
     old, now = bests[-1 - window], bests[-1]
-    return now > STALL_ABOVE_TARGET * settings.target and old - now <= STALL_DECREASE * old
+    return (now > STALL_ABOVE_TARGET * settings.target and now > STALL_OF_START * bests[0]
+            and old - now <= STALL_DECREASE * old)
 
 
 class _StopPolish(Exception):
