@@ -190,6 +190,24 @@ def test_sdof_over_a_bump_matches_an_independent_solution(h, length, sensor, sub
     assert err_z < 1e-3 and err_a < 1e-3 and err_f < 1e-3, (err_z, err_a, err_f)
 
 
+def test_the_roads_substeps_follow_each_calls_speeds():
+    """The fastest wheel's speed that sets the road's substeps is kept per kinematics
+    (Crossing._v_max): calls that vary the speed get their own, in any order, and a batch with
+    two speeds the faster one's."""
+    road = FeatureRoad(SmoothRoad(), [RoadFeature("bump", -10.0, 0.005, 0.1)])     # 20 cycle/m
+    car = Vehicle("sdof", {"mass": M, "stiffness": K, "damping": C}, speed=10.0, x0=-20.0)
+    cr = Crossing(stiff_short_bridge(), [car], [Sensor("s", "acceleration", 5.0)], road, dt=1e-3,
+                  duration=0.05)
+
+    def expected(v):
+        return int(np.ceil(2 * np.pi * 20.0 * v * 1e-3 / ROAD_PHASE_PER_STEP))
+
+    assert expected(10.0) < expected(25.0)
+    for speeds in ([10.0], [25.0], [10.0], [10.0, 25.0], [25.0, 25.0], [10.0]):
+        res = cr.simulate(np.array(speeds)[:, None], names=[(0, "speed")], record_states=False)
+        assert res.substeps == expected(max(speeds)), speeds
+
+
 @pytest.mark.parametrize("kind", ["step", "ramp"])
 def test_vehicle_rises_by_the_step_at_crawl_speed(kind):
     h = 0.01
