@@ -11,8 +11,13 @@ both run with the same dependencies; the revisions alternate repeat by repeat an
 the best of the repeats. Cases: issue 16's, those of ``bench_kernel.case`` (batch 200, 50 beam
 modes of the Yang & Yau section, 2 % damping, 1 s at 1 ms, a displacement, an acceleration and a
 strain sensor) -- the SDOF, the paper's two-axle truck, and the truck with tyre dampers -- on 1
-and 2 numba threads. The first
-call of each subprocess compiles or loads the cached kernels and is not timed. ``--rounds``: how
+and 2 numba threads. Before the timed
+processes of a case, one untimed process per revision compiles its kernels into numba's
+on-disk cache, so that every timed process loads them from there, as every run after the first
+does for a user: the process that compiles a parallel kernel runs other code than the one numba
+caches (vbident.numba_cache), and a compiling round used to be the best of the rounds for a
+revision compiled afresh. The first call of each timed subprocess loads the cached kernels and
+is not timed. ``--rounds``: how
 many fresh processes per revision and cell (alternating; default 2). The machine's measured peak
 (a float64 matrix product on both cores) is printed before and after: the shared machine's speed
 varies, by up to 2x within minutes on 2026-12-19, so compare the revisions within one run.
@@ -96,6 +101,8 @@ def main() -> None:
               "after / before |")
         print("|---|---|---|---|---|")
         for case in cases:
+            for src in srcs.values():                    # compile and cache each revision's kernels first,
+                measure(src, case, 1, 1)                 # untimed: the timed processes load them (see above)
             for threads in thread_counts:
                 best = {}
                 for _ in range(rounds):                  # alternate the revisions

@@ -43,6 +43,7 @@ reference the kernels are tested against.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 
 import numpy as np
 from numba import njit, prange
@@ -1211,8 +1212,8 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
                             nv_fixed, nc_fixed, outputs)
         return
     kernel = exact_version(nv_fixed, nc_fixed)
-    announce_compile(kernel, "exact")
-    kernel(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi, outputs)
+    with compiling(kernel, "exact"):
+        kernel(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi, outputs)
 
 
 _NO_SPLIT = (False, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1, 1, 1)), np.zeros((1, 1, 1, 1)),
@@ -1501,3 +1502,16 @@ def announce_compile(dispatcher, name: str) -> None:
     compile (:func:`version_cached`)."""
     if COMPILE_NOTICE is not None and not version_cached(dispatcher):
         COMPILE_NOTICE(name)
+
+
+@contextmanager
+def compiling(dispatcher, name: str):
+    """Around a kernel's call: :func:`announce_compile`, and the call's compile, if it makes
+    one, cached as compiled (:func:`vbident.numba_cache.faithful`: without it, the code numba
+    caches for a parallel kernel, which every later process loads, is not the code the
+    compiling process runs, and it ran up to 1.7 times slower)."""
+    from vbident import numba_cache
+
+    announce_compile(dispatcher, name)
+    with numba_cache.faithful(dispatcher):
+        yield

@@ -110,8 +110,9 @@ def run(bridge, geometry, vehicles, state0, sensors, control, products, quasi, n
     gidx = geometry[5]
     mem = chunks(gidx, lane_count(gidx.size, numba.get_num_threads()))
     kernel = lanes_version(nv_fixed, nc_fixed)
-    integrate.announce_compile(kernel, "exact")
-    kernel(bridge, geometry, vehicles, state0, sensors, control, (dampers,) + tuple(products[1:]), quasi, mem, outputs)
+    with integrate.compiling(kernel, "exact"):
+        kernel(bridge, geometry, vehicles, state0, sensors, control, (dampers,) + tuple(products[1:]), quasi, mem,
+               outputs)
 
 
 def lanes_version(nv_fixed: int, nc_fixed: int):

@@ -442,26 +442,26 @@ class Crossing:
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
-            integrate.announce_compile(integrate.newmark_kernel, "newmark")
-            integrate.newmark_kernel(
-                (self.omega, self.zeta),
-                (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
-                (c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k),
-                 c(veh.c), c(Z)),
-                (c(xi0), xid0, c(xidd0), c(u0), v0, c(a0), c(F0)),
-                (Ps, is_acc),
-                (h, substeps, n_int, record_states),
-                (resp, forces, ust, ast))
+            with integrate.compiling(integrate.newmark_kernel, "newmark"):
+                integrate.newmark_kernel(
+                    (self.omega, self.zeta),
+                    (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
+                    (c(Sinv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k),
+                     c(veh.c), c(Z)),
+                    (c(xi0), xid0, c(xidd0), c(u0), v0, c(a0), c(F0)),
+                    (Ps, is_acc),
+                    (h, substeps, n_int, record_states),
+                    (resp, forces, ust, ast))
         else:
-            integrate.announce_compile(integrate.rk4_kernel, "rk4")
-            integrate.rk4_kernel(
-                (self.omega, self.zeta),
-                (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
-                (c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
-                (c(xi0), xid0, c(u0), v0),
-                (Ps, is_acc),
-                (h, substeps, n_int, record_states),
-                (resp, forces, ust, ast))
+            with integrate.compiling(integrate.rk4_kernel, "rk4"):
+                integrate.rk4_kernel(
+                    (self.omega, self.zeta),
+                    (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, axd),
+                    (c(Minv), c(veh.C), c(veh.K), c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
+                    (c(xi0), xid0, c(u0), v0),
+                    (Ps, is_acc),
+                    (h, substeps, n_int, record_states),
+                    (resp, forces, ust, ast))
         if np.any(invalid):
             resp[invalid] = np.nan
             forces[invalid] = np.nan
