@@ -11,7 +11,9 @@ both revisions when only speed changed).
 The revisions' ``src`` are exported as in bench_compare.py; each subprocess first simulates a
 batch untimed (compiling or loading the kernels) and imports the optimisers' modules (pymoo,
 scipy.optimize: 0.3 s in the first identification of a process, once per process as the
-kernels' load; since 2026-12-20, ninth session).
+kernels' load; since 2026-12-20, ninth session). Before the timed processes, one untimed
+process per revision compiles its kernels into numba's cache, so that every timed process loads
+them, as a user's runs after the first do (bench_compare.py says why; since the tenth session).
 
     python benchmarks/bench_identify_compare.py [REV_BEFORE] [REV_AFTER] [--seeds 1,2,...,8] [--rounds R]
 """
@@ -80,6 +82,8 @@ def main() -> None:
               "largest error after (%) |")
         print("|---|---|---|---|---|")
         totals = {"before": 0.0, "after": 0.0}
+        for src in srcs.values():                       # compile and cache each revision's kernels, untimed
+            measure(src, seeds[0])
         for seed in seeds:
             best = {}
             for _ in range(rounds):
