@@ -29,9 +29,10 @@ def lanes_calls(monkeypatch):
     def spying(nv, nc):
         compiled = version(nv, nc)
 
-        def call(*args):
+        def call(n, *args):
             seen.append(args[8].copy())
-            compiled(*args)
+            compiled(n, *args)
+        call.dispatcher = compiled.dispatcher
         return call
 
     monkeypatch.setattr(integrate_lanes, "lanes_version", spying)

@@ -267,9 +267,10 @@ def modes_run(monkeypatch):
         def spying(nv, nc, _version=version):
             compiled = _version(nv, nc)
 
-            def call(*args):
+            def call(n, *args):
                 seen.append(args[0][0].size)
-                compiled(*args)
+                compiled(n, *args)
+            call.dispatcher = compiled.dispatcher
             return call
 
         monkeypatch.setattr(module, name, spying)

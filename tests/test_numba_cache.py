@@ -114,4 +114,5 @@ def test_the_simulator_compiles_its_kernels_inside_the_block(monkeypatch):
                  integrator=integrator).simulate()
     assert len(opened) == 3
     assert opened[1] is integrate.newmark_kernel and opened[2] is integrate.rk4_kernel
-    assert opened[0] in set(integrate._EXACT_KERNELS.values()) | set(integrate_lanes._KERNELS.values())
+    kernels = list(integrate._EXACT_KERNELS.values()) + list(integrate_lanes._KERNELS.values())
+    assert any(opened[0] is k.dispatcher for k in kernels)

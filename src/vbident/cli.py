@@ -188,8 +188,9 @@ def _note_compile() -> None:
     def notice(name: str) -> None:
         if name not in said:
             said.add(name)
-            typer.echo(f"compiling the {name} simulation kernel (once per installation, "
-                       "20-60 s on two cores; later runs load it from the cache)", err=True)
+            typer.echo(f"compiling the {name} simulation kernel (once per installation: about 15 s on two "
+                       "cores for an SDOF's, up to a minute for a truck's; later runs load it from the cache)",
+                       err=True)
 
     integrate.COMPILE_NOTICE = notice
 

@@ -811,12 +811,45 @@ def fixed_sizes(nv: int, nc: int) -> tuple[int, int]:
     return (int(nv), int(nc)) if (nv, nc) in FIXED_SIZES else (0, 0)
 
 
-def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
-    """The exact kernel compiled with the vehicles' sizes as constants (closure variables are
-    constants to numba, and part of its cache key), or read from the arrays where 0."""
+SERIAL_SIZES = frozenset({(1, 1)})
+"""The (vehicle DOFs, wheels) pairs whose exact kernel is a serial numba function run on Python
+threads (:func:`vbident.threads.over_members`), not a ``parallel=True`` one: the SDOF. Compiled
+without numba's parfor passes it compiles in 12.7 s instead of about 47 s (the first run after an
+install; the demo's kernel: its first run took 14.6 instead of 47.9 s), and it ran as fast (200
+members, alternating in one process: 15.8-16.1 against 16.9 ms per call on one thread, 25.8
+against 28.6 ms on two; docs/performance.md, "tenth session"). The
+paper's truck's per-member kernel ran 62-89 against 48 ms serial, so the other sizes stay
+parallel, as is the lanes kernel (:mod:`vbident.integrate_lanes`), whose serial version did not
+gain from a second thread."""
 
-    @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-    def kernel(bridge, geometry, vehicles, state0, sensors, control, products, quasi, outputs):
+
+class Kernel:
+    """One compiled version of a kernel: its numba dispatcher, which advances the batch members
+    ``lo`` to ``hi - 1`` (``dispatcher(lo, hi, *args)``), and how a batch of ``n`` runs on the
+    threads: a parallel dispatcher is called once over all members (its ``prange`` spreads
+    them), a serial one on :func:`vbident.threads.over_members`'s ranges."""
+
+    def __init__(self, dispatcher, parallel: bool):
+        self.dispatcher = dispatcher
+        self.parallel = parallel
+
+    def __call__(self, n: int, *args) -> None:
+        if self.parallel:
+            self.dispatcher(0, n, *args)
+        else:
+            from vbident import threads
+
+            threads.over_members(self.dispatcher, n, args)
+
+
+def _exact_kernel_with(nv_fixed: int, nc_fixed: int) -> Kernel:
+    """The exact kernel compiled with the vehicles' sizes as constants (closure variables are
+    constants to numba, and part of its cache key), or read from the arrays where 0; serial for
+    :data:`SERIAL_SIZES`, else parallel."""
+    parallel = (int(nv_fixed), int(nc_fixed)) not in SERIAL_SIZES
+
+    @njit(cache=True, parallel=parallel, nogil=True, fastmath={"reassoc", "contract", "arcp"})
+    def kernel(lo, hi, bridge, geometry, vehicles, state0, sensors, control, products, quasi, outputs):
         omega, zeta, cb = bridge
         Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
         Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
@@ -835,7 +868,6 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
             nc = kt.shape[1]
         else:
             nc = nc_fixed
-        B = gidx.shape[0]
         m = omega.shape[0]
         S = Ps.shape[0]
         n2 = 2 * nv
@@ -848,7 +880,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
             Y = _sensor_force_rows(Sp, Nc, Yq, split, out_every, resp.shape[2])
         else:
             Y = np.zeros((1, 1, S, nc))
-        for b in prange(B):
+        for b in prange(lo, hi):
             gi = gidx[b]
             # this member's rows (views: no copy, and the inner loops index fewer dimensions)
             Phib, G0b, G1b, Wb, PWb, Ggb = Phi[b], G0[b], G1[b], W[b], PW[b], Gg[b]
@@ -1130,7 +1162,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int):
                 sums[1] = s1
                 sums[2] = s2
 
-    return kernel
+    return Kernel(kernel, parallel)
 
 
 _EXACT_KERNELS: dict = {}
@@ -1212,8 +1244,9 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
                             nv_fixed, nc_fixed, outputs)
         return
     kernel = exact_version(nv_fixed, nc_fixed)
-    with compiling(kernel, "exact"):
-        kernel(bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi, outputs)
+    with compiling(kernel.dispatcher, "exact"):
+        kernel(geometry[5].shape[0], bridge, geometry, vehicles, state0, sensors, control, (pre, E1, E2, E3), quasi,
+               outputs)
 
 
 _NO_SPLIT = (False, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1, 1, 1)), np.zeros((1, 1, 1, 1)),
@@ -1487,6 +1520,8 @@ def version_cached(dispatcher) -> bool:
     name and features), and the index is fresh for the installed source. The signature is not
     compared (each version is called with one). If numba's internals have changed: True (no
     notice; also for anything that is not a numba dispatcher, such as a test's wrapper)."""
+    if isinstance(dispatcher, Kernel):
+        dispatcher = dispatcher.dispatcher
     try:
         if dispatcher.overloads:
             return True

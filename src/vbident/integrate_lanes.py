@@ -110,9 +110,9 @@ def run(bridge, geometry, vehicles, state0, sensors, control, products, quasi, n
     gidx = geometry[5]
     mem = chunks(gidx, lane_count(gidx.size, numba.get_num_threads()))
     kernel = lanes_version(nv_fixed, nc_fixed)
-    with integrate.compiling(kernel, "exact"):
-        kernel(bridge, geometry, vehicles, state0, sensors, control, (dampers,) + tuple(products[1:]), quasi, mem,
-               outputs)
+    with integrate.compiling(kernel.dispatcher, "exact"):
+        kernel(mem.shape[0], bridge, geometry, vehicles, state0, sensors, control, (dampers,) + tuple(products[1:]),
+               quasi, mem, outputs)
 
 
 def lanes_version(nv_fixed: int, nc_fixed: int):
@@ -129,10 +129,13 @@ def _lanes_kernel_with(nv: int, nc: int):
     innermost and free of reductions, so that it compiles to vector instructions; the lane count
     is a run-time value (``mem``'s columns), on purpose: a constant one lets LLVM unroll those
     loops in full before its loop vectoriser sees them, and the straight-line code left is not
-    vectorised (the arrays may alias), which measured 3 times slower."""
+    vectorised (the arrays may alias), which measured 3 times slower. Parallel over the chunks
+    lo..hi-1: as a serial function on Python threads (:data:`vbident.integrate.SERIAL_SIZES`) it
+    compiled in about 15 s instead of 47 s but did not gain from a second thread (11.3 against
+    7.9 ms per call of 200 members on two threads, alternating in one process)."""
 
     @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "arcp"})
-    def kernel(bridge, geometry, vehicles, state0, sensors, control, products, quasi, mem, outputs):
+    def kernel(lo, hi, bridge, geometry, vehicles, state0, sensors, control, products, quasi, mem, outputs):
         omega, zeta, cb = bridge
         Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
         Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
@@ -150,7 +153,7 @@ def _lanes_kernel_with(nv: int, nc: int):
         a11, a12, a21, a22, b0, b1, d0e, d1, e, eh = _step_rows(cb)
         Sq, Sqd, Sp = _sensor_state_rows(Ps, is_acc, omega, zeta, e)
         Y = _sensor_force_rows(Sp, Nc, Yq, split, out_every, resp.shape[2])
-        for ch in prange(mem.shape[0]):
+        for ch in prange(lo, hi):
             gi = gidx[mem[ch, 0]]
             # the members' matrices, lane-major
             Phil = np.empty((n2, n2, L))
@@ -503,7 +506,7 @@ def _lanes_kernel_with(nv: int, nc: int):
                             for j in range(nc):
                                 s0[j, l] += Nc[gi, kn, j, i] * x_
 
-    return kernel
+    return integrate.Kernel(kernel, parallel=True)
 
 
 @njit(cache=True, inline="always")
