@@ -56,7 +56,7 @@ for name, key, make, store in (("sdof", (1, 1), integrate_lanes._lanes_kernel_wi
         versions[label] = make(*key)                # this version's cache locator: that folder
     numba.config.CACHE_DIR = None
     fresh = make(*key)
-    fresh._cache = NullCache()                      # compiled here, not cached
+    fresh.dispatcher._cache = NullCache()           # compiled here, not cached
     versions["as compiled"] = fresh
     for label, kernel in versions.items():          # load (or compile) each, untimed
         store[key] = kernel
