@@ -57,6 +57,10 @@ def _gufuncs(names):
 
 
 def test_the_kernels_library_is_optimized_without_its_gufunc_and_numbas_default_with_it(steps):
+    assert numba_cache._install(), (
+        "this numba's CPUCodeLibrary.finalize is not one numba_cache replicates (KNOWN_FINALIZE): "
+        "read it against numba_cache._finalize and add its hash, or the SDOF's cached lanes kernel "
+        "runs up to 1.7x slower")
     a = np.arange(12.0).reshape(4, 3)
     out = np.zeros(4)
     plain = _parallel_kernel()
@@ -116,3 +120,16 @@ def test_the_simulator_compiles_its_kernels_inside_the_block(monkeypatch):
     assert opened[1] is integrate.newmark_kernel and opened[2] is integrate.rk4_kernel
     kernels = list(integrate._EXACT_KERNELS.values()) + list(integrate_lanes._KERNELS.values())
     assert any(opened[0] is k.dispatcher for k in kernels)
+
+
+def test_the_override_is_installed_only_over_the_finalize_it_replicates(monkeypatch):
+    """Against another numba's ``CPUCodeLibrary.finalize`` (its source's hash not in
+    KNOWN_FINALIZE) the override is not installed and the block does nothing."""
+    monkeypatch.setattr(numba_cache, "_ORIGINAL", None)
+    monkeypatch.setattr(numba_cache, "KNOWN_FINALIZE", frozenset())
+    monkeypatch.setattr(codegen.CPUCodeLibrary, "finalize", codegen.CPUCodeLibrary.finalize)
+    before = codegen.CPUCodeLibrary.finalize
+    assert numba_cache._install() is False
+    assert codegen.CPUCodeLibrary.finalize is before
+    with numba_cache.faithful():
+        assert numba_cache._ACTIVE == 0

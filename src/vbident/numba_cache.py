@@ -19,13 +19,20 @@ in the gufunc's chain keeps a copy of its optimized module for linking before it
 is generated. The cached library then holds the gufunc's code as its own library compiled it, and
 a later process runs the same code as the compiling one (measured, and
 tests/test_numba_cache.py checks the order of the steps). Only compiles inside the block are
-affected (the simulator opens it around a kernel's first call in a process); with numba
-internals other than those of the versions this was written for (0.59-0.68) it does nothing.
+affected (the simulator opens it around a kernel's first call in a process). The override
+replicates numba's own ``CPUCodeLibrary.finalize`` step by step, so it is installed only where
+that function's source is one it was written against (:data:`KNOWN_FINALIZE`: numba 0.68.1); with
+any other numba the block does nothing and numba caches as it always did.
 """
 
 from __future__ import annotations
 
 from contextlib import contextmanager
+
+KNOWN_FINALIZE = frozenset({"4b4c34b83488a72f"})
+"""The first 16 hex digits of the SHA-256 of ``inspect.getsource(CPUCodeLibrary.finalize)`` in
+the numba versions the override replicates (0.68.1; a new numba version's is added once its
+finalize has been read against :func:`_finalize` and tests/test_numba_cache.py passes)."""
 
 _ACTIVE = 0                 # open blocks; the override acts only while > 0
 _ORIGINAL = None            # numba's CPUCodeLibrary.finalize, once the override is installed
@@ -90,13 +97,19 @@ def _install() -> bool:
     if _ORIGINAL is not None:
         return True
     try:
+        import hashlib
+        import inspect
+
         from numba.core import codegen
 
         cls = codegen.CPUCodeLibrary
         if not all(hasattr(cls, a) for a in ("finalize", "_optimize_final_module", "_finalize_final_module",
                                              "_get_module_for_linking")):
             return False
-    except ImportError:
+        digest = hashlib.sha256(inspect.getsource(cls.finalize).encode()).hexdigest()[:16]
+        if digest not in KNOWN_FINALIZE:            # another numba's finalize: not replicated
+            return False
+    except (ImportError, OSError, TypeError):
         return False
     _ORIGINAL = cls.finalize
     cls.finalize = _finalize
