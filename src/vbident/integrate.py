@@ -820,7 +820,9 @@ members, alternating in one process: 15.8-16.1 against 16.9 ms per call on one t
 against 28.6 ms on two; docs/performance.md, "tenth session"). The
 paper's truck's per-member kernel ran 62-89 against 48 ms serial, so the other sizes stay
 parallel, as is the lanes kernel (:mod:`vbident.integrate_lanes`), whose serial version did not
-gain from a second thread."""
+gain from a second thread. Every version is compiled with numba's ``numpy`` error model (a float
+division by zero gives inf or nan, no exception), which numba gives a parallel loop's body
+anyway, so that the serial and the parallel versions treat it alike."""
 
 
 class Kernel:
@@ -848,7 +850,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int) -> Kernel:
     :data:`SERIAL_SIZES`, else parallel."""
     parallel = (int(nv_fixed), int(nc_fixed)) not in SERIAL_SIZES
 
-    @njit(cache=True, parallel=parallel, nogil=True, fastmath={"reassoc", "contract", "arcp"})
+    @njit(cache=True, parallel=parallel, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp"})
     def kernel(lo, hi, bridge, geometry, vehicles, state0, sensors, control, products, quasi, outputs):
         omega, zeta, cb = bridge
         Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
