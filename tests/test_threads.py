@@ -1,13 +1,14 @@
 """BLAS on one thread while identifying (vbident.threads): OpenBLAS's worker threads spin on the
 cores after each call and slow down the numba kernel called next (docs/performance.md, "eighth
 session"); identify and attach_posterior run with BLAS limited to one thread and give the
-caller's limit back."""
+caller's limit back; the serial kernels run over a batch on threads (threads.over_members)."""
 
 import numpy as np
 import pytest
+from numba import njit
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from vbident import BeamBridge, Crossing, Sensor, Vehicle
+from vbident import BeamBridge, Crossing, Sensor, Vehicle, integrate, integrate_lanes, threads
 from vbident.identify import IdentificationProblem, Parameter, Settings, attach_posterior, identify
 from vbident.identify.posterior import PosteriorSettings
 from vbident.threads import single_threaded_blas
@@ -63,10 +64,6 @@ def test_identification_simulates_with_blas_on_one_thread(two_blas_threads, monk
 
 
 # ---- the serial kernels on threads (threads.over_members) ----
-
-from numba import njit  # noqa: E402
-
-from vbident import integrate, integrate_lanes, threads  # noqa: E402
 
 
 @njit(nogil=True)

@@ -82,10 +82,10 @@ def _finalize(library):
     library._codegen._check_llvm_bugs()
     library._raise_if_finalized()
     seen: set = set()
-    chain = [other for other in library._linking_libraries if _in_parfor_chain(other)]
-    _link(library, [other for other in library._linking_libraries if not _in_parfor_chain(other)], seen)
+    in_chain = [_in_parfor_chain(other) for other in library._linking_libraries]
+    _link(library, [o for o, c in zip(library._linking_libraries, in_chain) if not c], seen)
     library._optimize_final_module()
-    _link(library, chain, seen)                     # already optimized: not again
+    _link(library, [o for o, c in zip(library._linking_libraries, in_chain) if c], seen)   # optimized: not again
     library._final_module.verify()
     library._shared_module = _linking_copy(library._final_module)   # before code generation
     library._finalize_final_module()

@@ -56,6 +56,8 @@ def _pool(workers: int):
 
     global _POOL, _POOL_KEY
     if _POOL is None or _POOL_KEY[0] != os.getpid() or _POOL_KEY[1] < workers:
+        if _POOL is not None and _POOL_KEY[0] == os.getpid():
+            _POOL.shutdown(wait=False)              # replaced by a larger one: its threads end
         _POOL = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="vbident-kernel")
         _POOL_KEY = (os.getpid(), workers)
     return _POOL
