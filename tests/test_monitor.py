@@ -524,3 +524,32 @@ def test_the_documented_variable_removes_the_trim_threshold_from_dask_workers():
     assert plain.get("MALLOC_TRIM_THRESHOLD_") == "65536"                   # distributed's default
     assert "MALLOC_TRIM_THRESHOLD_" not in given
     assert given.get("OPENBLAS_NUM_THREADS") == plain.get("OPENBLAS_NUM_THREADS") == "1"
+
+
+def test_a_local_monitor_compiles_its_kernels_first(site, tmp_path, monkeypatch):
+    """Before a local cluster starts, the kernels of the scenario's templates (and the general
+    one, for events with several vehicles) that are not compiled are compiled in processes of
+    their own, announced; compiled ones are not touched; another integrator needs its kernel."""
+    from vbident import precompile
+    from vbident.monitor import run
+    from vbident.scenario import load_scenario
+    scen_path, _ = site
+    built = load_scenario(scen_path)
+    models = [t.definition.name for t in built.vehicles]
+    assert "two_axle_3d" in models
+    compiled, heard = [], []
+    monkeypatch.setattr(precompile, "status", lambda kernels: {k: k == "general" for k in kernels})
+    monkeypatch.setattr(precompile, "compile_kernels", lambda kernels, jobs: compiled.append((list(kernels), jobs)))
+    run._compile_kernels(built, 2, heard.append)
+    expected = precompile.for_vehicles([t.definition for t in built.vehicles])
+    assert "truck" in expected and "general" in expected
+    missing = [k for k in expected if k != "general"]
+    assert heard == [missing] and compiled == [(missing, 2)]
+    monkeypatch.setattr(precompile, "status", lambda kernels: {k: True for k in kernels})
+    run._compile_kernels(built, 2, heard.append)
+    assert len(heard) == 1 and len(compiled) == 1             # nothing missing: nothing compiled
+    scen = tmp_path / "bridge.toml"
+    scen.write_text(scen_path.read_text().replace("[simulation]\n", '[simulation]\nintegrator = "newmark"\n'))
+    monkeypatch.setattr(precompile, "status", lambda kernels: {k: False for k in kernels})
+    run._compile_kernels(load_scenario(scen), 1, heard.append)
+    assert compiled[-1] == (["newmark"], 1)

@@ -189,7 +189,8 @@ def _note_compile() -> None:
         if name not in said:
             said.add(name)
             typer.echo(f"compiling the {name} simulation kernel (once per installation: about 15 s on two "
-                       "cores for an SDOF's, up to a minute for a truck's; later runs load it from the cache)",
+                       "cores for an SDOF's, up to a minute for a truck's; later runs load it from the cache; "
+                       "`vbident compile` compiles them all ahead)",
                        err=True)
 
     integrate.COMPILE_NOTICE = notice
@@ -473,7 +474,11 @@ def monitor(
 
         def progress(n, total, eid):
             bar.update(task, completed=n, total=total, description=f"events (last: {eid})")
-        counts = run_monitor(events_dir, scenario, db, scheduler=scheduler, workers=workers, progress=progress)
+        def compiling(names):
+            typer.echo(f"compiling the {', '.join(names)} simulation kernel{'s' if len(names) > 1 else ''} first "
+                       "(once per installation: up to a minute; `vbident compile` does it ahead)", err=True)
+        counts = run_monitor(events_dir, scenario, db, scheduler=scheduler, workers=workers, progress=progress,
+                             compiling=compiling)
     typer.echo(f"{db}: {counts['done']} done, {counts['failed']} failed, {counts['pending']} pending")
 
 
@@ -551,6 +556,51 @@ def demo(
     crossing, result = _run_identification(built, measured, spec.settings(seed=seed), Console(stderr=True))
     _print_result(result, console)
     console.print(f"demo done in {time.perf_counter() - t0:.1f} s")
+
+
+@app.command("compile")
+@_input_errors
+def compile_kernels(
+    kernels: Optional[str] = typer.Option(None, "--kernels", help="comma-separated kernels: truck, general, sdof-lanes, "
+                                          "sdof, newmark, rk4 (default: the exact integrator's four)"),
+    every: bool = typer.Option(False, "--all", help="also the newmark and rk4 integrators' kernels"),
+    jobs: int = typer.Option(0, "--jobs", help="kernels compiled at once, each in a process of its own (0: one per core)"),
+    check: bool = typer.Option(False, "--check", help="compile nothing: list each kernel's state, exit 1 if one is not compiled"),
+) -> None:
+    """Compile the simulation kernels now (once per installation and CPU model), so that no later run waits for it."""
+    from vbident import precompile
+
+    chosen = precompile.names(kernels, every)
+    if jobs < 0:
+        _fail(f"--jobs: {jobs} is not allowed (>= 0; 0: one per core)")
+    folder = precompile.cache_folder()
+    if folder:
+        typer.echo(f"numba's cache for this install: {folder}")
+    width = max(len(k) for k in chosen)
+
+    def line(name: str, state: str) -> None:
+        info = precompile.KERNELS[name]
+        typer.echo(f"  {name:<{width}}  {state:<20}  {info.integrator}: {info.used_by}")
+
+    if check:
+        states = precompile.status(chosen)
+        for name, cached in states.items():
+            line(name, "compiled" if cached else "not compiled")
+        missing = [k for k, cached in states.items() if not cached]
+        if missing:
+            typer.echo(f"not compiled: {', '.join(missing)} (run: vbident compile --kernels {','.join(missing)})", err=True)
+            raise typer.Exit(1)
+        return
+    todo = [k for k, cached in precompile.status(chosen).items() if not cached]
+    if todo:
+        procs = min(len(todo), jobs or precompile.cores())
+        typer.echo(f"compiling {len(todo)} of {len(chosen)} kernels, {procs} at a time (about 15 s for the sdof "
+                   f"kernel, up to a minute for each other)", err=True)
+    t0 = time.perf_counter()
+    outcomes = precompile.compile_kernels(
+        chosen, jobs, progress=lambda o: line(o.name, f"compiled in {o.seconds:.1f} s" if o.compiled else "cached"))
+    made = sum(o.compiled for o in outcomes)
+    typer.echo(f"{made} compiled, {len(outcomes) - made} cached already, in {time.perf_counter() - t0:.1f} s")
 
 
 def _terminated(signum, frame) -> None:

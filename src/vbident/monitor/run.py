@@ -266,16 +266,37 @@ def local_cluster(workers: int):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
 
 
+def _compile_kernels(built, jobs: int, compiling) -> None:
+    """Compile the kernels the scenario's templates can run (:func:`vbident.precompile.for_vehicles`)
+    that are not compiled yet, ``jobs`` at a time; ``compiling`` hears their names first."""
+    from vbident import precompile
+
+    needed = precompile.for_vehicles([t.definition for t in built.vehicles], built.integration()["integrator"])
+    missing = [k for k, cached in precompile.status(needed).items() if not cached]
+    if missing:
+        if compiling is not None:
+            compiling(missing)
+        precompile.compile_kernels(missing, jobs)
+
+
 def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, scheduler: str | None = None,
-            workers: int | None = None, progress: Callable[[int, int, str], None] | None = None) -> dict:
-    """Process every pending event of ``events_dir``; returns counts of done / failed / pending."""
+            workers: int | None = None, progress: Callable[[int, int, str], None] | None = None,
+            compiling: Callable[[list[str]], None] | None = None) -> dict:
+    """Process every pending event of ``events_dir``; returns counts of done / failed / pending.
+
+    With a local cluster, the simulation kernels the scenario's templates need that are not
+    compiled yet (the first run after an install) are compiled first, several at once in
+    processes of their own (:func:`vbident.precompile.compile_kernels`), instead of by every
+    worker at its first event; ``compiling`` is called with their names before. Workers of a
+    separate scheduler (``scheduler``) compile on their own machines: run ``vbident compile``
+    there once (docs/monitor.md)."""
     from distributed import Client, as_completed
 
     from vbident.monitor.events import list_events
     from vbident.monitor.store import Store
 
     scenario = str(Path(scenario).resolve())
-    _scenario(scenario)                                         # bad scenario: fail before any work
+    built = _scenario(scenario)                                 # bad scenario: fail before any work
     store = Store(db)
     try:
         store.register((p.stem, str(p.resolve())) for p in list_events(events_dir))
@@ -284,6 +305,7 @@ def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, sch
             return {"done": store.count("done"), "failed": store.count("failed"), "pending": 0}
         cluster = None
         if scheduler is None:
+            _compile_kernels(built, workers or os.cpu_count() or 1, compiling)
             cluster = local_cluster(workers or os.cpu_count() or 1)
         client = Client(cluster if cluster is not None else scheduler)
         try:
