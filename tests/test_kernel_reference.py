@@ -71,6 +71,11 @@ def simulate_both(calls, crossing, values=None, names=None, record_states=True):
     args = calls.pop(kernel)
     fresh = [np.full_like(a, np.nan) for a in args[-1]]     # the outputs: the last group
     reference(*args[:-1], tuple(fresh))
+    if kernel == "exact_kernel" and record_states and args[2][16].any():
+        # trucks that are their own mirror image ran in integrate.mirror_basis' coordinates (so did
+        # the reference, on the same arguments): their states back to the vehicle's DOFs, u = T^T u'
+        T = np.where(args[2][16][:, None, None], integrate.MIRROR_BASIS, np.eye(args[2][0].shape[1] // 2))
+        fresh[2:] = [np.einsum("bwv,bwt->bvt", T, x) for x in fresh[2:]]
     if record_states:
         ours = [res.responses, res.contact_forces, res.vehicle_displacements, res.vehicle_accelerations]
     else:
@@ -171,7 +176,95 @@ def test_exact_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, mon
     pl, axd, gidx = args[2][12], args[1][9], args[1][5]
     assert args[5][2]                                                        # accelerating
     assert np.abs(pl[:, None, :] * axd[gidx]).max() > 1e4                   # the pitch load is exercised
+    assert args[2][16].all()                                                # in mirror coordinates
+    assert np.abs(ours[2][:, 2]).max() > 1e-5     # rad: the roll (antisymmetric) is excited, and agrees per channel
     assert_agree(ours, ref)
+
+
+# ============================================================================ mirror-symmetric trucks
+def _truck_arrays(crossing, values, names):
+    """The stacked vehicle arrays of a batch, as the exact kernel's dispatch sees them."""
+    from vbident.interaction import stack_vehicles
+    del stack_vehicles
+    seen = {}
+    real = integrate.mirror_basis
+
+    def spy(*arrays):
+        seen["arrays"] = [np.copy(a) for a in arrays]
+        return real(*arrays)
+
+    try:
+        integrate.mirror_basis = spy
+        crossing.simulate(values, names=names, record_states=False)
+    finally:
+        integrate.mirror_basis = real
+    return seen["arrays"]
+
+
+def test_mirror_basis_finds_the_symmetric_trucks_and_splits_their_equations():
+    truck = Vehicle("two_axle_3d", {"c_tyre_front": 800.0, "cg_shift": 0.4}, speed=15.0, y=1.0)
+    crossing = Crossing(BeamBridge(**YY, modes=6), [truck], [Sensor("m", "displacement", 12.5)], dt=2e-3,
+                        duration=0.2)
+    rng = np.random.default_rng(4)
+    names = [(0, "body_mass"), (0, "roll_inertia"), (0, "k_susp_front"), (0, "c_susp_rear"), (0, "half_track"),
+             (0, "a_front")]
+    values = np.array([truck.params[n] for _, n in names]) * rng.uniform(0.5, 2.0, (6, len(names)))
+    M, C, K, g, pl, A, kt, ct = _truck_arrays(crossing, values, names)
+    T, mirror = integrate.mirror_basis(M, C, K, g, pl, A, kt, ct)
+    assert mirror.all() and np.allclose(T, integrate.MIRROR_BASIS, rtol=0, atol=0)
+    np.testing.assert_allclose(T @ T.transpose(0, 2, 1), np.broadcast_to(np.eye(7), T.shape), atol=1e-15)
+    for X in (M, C, K):                             # the symmetric (0-3) and antisymmetric (4-6) DOFs apart
+        Xt = T @ X @ T.transpose(0, 2, 1)
+        assert np.abs(Xt[:, :4, 4:]).max() <= 1e-12 * np.abs(X).max()
+        assert np.abs(Xt[:, 4:, :4]).max() <= 1e-12 * np.abs(X).max()
+        assert np.abs(Xt[:, 4:, 4:]).max() > 0 and np.abs(Xt[:, :4, :4]).max() > 0
+    assert np.abs(np.einsum("bwv,bv->bw", T, g)[:, 4:]).max() <= 1e-12 * np.abs(g).max()   # gravity is symmetric
+    # any one broken symmetry makes that member (only) dense
+    broken = []
+    for change in (lambda a: a[6].__setitem__((1, 0), a[6][1, 0] * 1.01),         # one tyre stiffer
+                   lambda a: a[0].__setitem__((1, 3, 3), a[0][1, 3, 3] * 1.01),    # one wheel mass heavier
+                   lambda a: a[2].__setitem__((1, 2, 3), a[2][1, 2, 3] + 1.0),      # roll coupled to a wheel
+                   lambda a: a[5].__setitem__((1, 0, 2), a[5][1, 0, 2] + 0.1),      # a contact row off centre
+                   lambda a: a[7].__setitem__((1, 2), a[7][1, 2] + 1.0)):           # one tyre damper more
+        arrays = [np.copy(a) for a in (M, C, K, g, pl, A, kt, ct)]
+        change(arrays)
+        T, mirror = integrate.mirror_basis(*arrays)
+        broken.append(mirror.tolist())
+        np.testing.assert_array_equal(T[1], np.eye(7))
+    assert broken == [[True, False, True, True, True, True]] * 5
+
+
+def test_a_mirror_truck_gives_what_the_dense_kernel_gives(tmp_path, monkeypatch):
+    """The (7, 4) kernel's blocks against its dense branch (every member forced dense, or every
+    other one: the flag is per member), on a plate deck off centre (the roll excited), a rough road
+    with lift-off, braking, a tyre damper: every output to 1e-12 of its channel."""
+    monkeypatch.setenv("VBIDENT_CACHE_DIR", str(tmp_path))
+    slab = fe.slab_bridge(fe.SlabModel(modes=8, mesh=(12, 8))).with_damping(0.02)
+    truck = Vehicle("two_axle_3d", {"c_tyre_rear": 1500.0}, speed=18.0, x0=-3.0, y=3.0, acceleration=-2.0)
+    sensors = [Sensor("S5", "displacement", 6.0, 4.0), Sensor("A", "acceleration", 4.0, 2.0)]
+    crossing = Crossing(slab, [truck], sensors, iso8608_road(4096e-6, seed=5), dt=1e-3)
+    values = np.column_stack([np.linspace(0.3, 1.5, 8) * truck.params["body_mass"],
+                              np.linspace(0.5, 2.0, 8) * truck.params["k_tyre_front"]])
+    names = [(0, "body_mass"), (0, "k_tyre_front")]
+    real = integrate.mirror_basis
+
+    def some(keep):
+        def basis(*arrays):
+            T, mirror = real(*arrays)
+            mirror = mirror & keep(np.arange(mirror.size))
+            return np.where(mirror[:, None, None], T, np.eye(7)), mirror
+        return basis
+
+    runs = {}
+    for label, keep in (("mirror", lambda b: b >= 0), ("dense", lambda b: b < 0), ("every other", lambda b: b % 2 == 0)):
+        monkeypatch.setattr(integrate, "mirror_basis", some(keep))
+        r = crossing.simulate(values, names=names)
+        runs[label] = [r.responses, r.contact_forces, r.vehicle_displacements, r.vehicle_accelerations]
+    assert np.any(runs["mirror"][1] == 0.0)                                 # lift-off
+    for label in ("mirror", "every other"):
+        assert max_relative_difference(runs[label][0], runs["dense"][0]) < 1e-12
+        for a, b in zip(runs[label], runs["dense"]):
+            assert max_relative_difference(a, b) < 1e-12, label
 
 
 def test_exact_light_vehicle_lifting_off(calls):

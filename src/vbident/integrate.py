@@ -660,6 +660,62 @@ def vehicle_foh_matrices(M, C, K, h):
     return np.ascontiguousarray(Phi), np.ascontiguousarray(Ga - Gb), np.ascontiguousarray(Gb)
 
 
+MIRROR_DOFS = (0, 1, 2, 4, 3, 6, 5)
+"""A two-axle 3D truck's mirror image across its centre line, DOF by DOF (the layout of
+``two_axle_3d``: bounce, pitch, roll, wheel masses front-left, front-right, rear-left, rear-right):
+DOF i of the image is DOF ``MIRROR_DOFS[i]`` of the original, times ``MIRROR_SIGNS[i]`` (roll
+changes sign, the left and right wheels change places); wheel j's image is wheel ``MIRROR_WHEELS[j]``."""
+MIRROR_SIGNS = (1.0, 1.0, -1.0, 1.0, 1.0, 1.0, 1.0)
+MIRROR_WHEELS = (1, 0, 3, 2)
+MIRROR_TOLERANCE = 1e-12
+"""Largest difference between a member's matrices and their mirror image, relative to the
+largest entry of each, for :func:`mirror_basis` to call it symmetric."""
+_SQRT_HALF = math.sqrt(0.5)
+MIRROR_BASIS = np.array([
+    [1, 0, 0, 0, 0, 0, 0],                          # bounce
+    [0, 1, 0, 0, 0, 0, 0],                          # pitch
+    [0, 0, 0, _SQRT_HALF, _SQRT_HALF, 0, 0],        # front wheels' mean, times sqrt 2
+    [0, 0, 0, 0, 0, _SQRT_HALF, _SQRT_HALF],        # rear wheels' mean, times sqrt 2
+    [0, 0, 1, 0, 0, 0, 0],                          # roll
+    [0, 0, 0, _SQRT_HALF, -_SQRT_HALF, 0, 0],       # front wheels' half difference, times sqrt 2
+    [0, 0, 0, 0, 0, _SQRT_HALF, -_SQRT_HALF]])      # rear wheels' half difference, times sqrt 2
+"""The orthogonal change of coordinates u' = T u of :func:`mirror_basis`: the mirror image keeps
+the first four coordinates and turns the last three's sign."""
+
+
+def mirror_basis(M, C, K, g, pl, A, kt, ct):
+    """Which members of a batch of one-truck crossings (7 DOFs, 4 wheels; arrays as the exact
+    kernel's: M, C, K (B, 7, 7), g, pl (B, 7), A (B, 4, 7), kt, ct (B, 4)) are their own mirror
+    image across the centre line (:data:`MIRROR_DOFS`: the paper's truck always is, per-axle
+    parameters), and the change of coordinates for each: T (B, 7, 7), :data:`MIRROR_BASIS` for
+    those, the identity for the others, and mirror (B,) bool.
+
+    For a symmetric member the mirror map P (a signed permutation, P = P^T = P^-1) commutes with
+    M, C and K, so in T's coordinates (bounce, pitch, the axles' wheel sums | roll, the axles'
+    wheel differences) the equations of motion fall apart into a symmetric and an antisymmetric
+    system, and so does the vehicle's exact propagator Phi: the kernel then multiplies its
+    8 x 8 and 6 x 6 blocks and skips the two zero blocks (a quarter of the step's arithmetic for
+    the paper's truck on 10 dynamic modes). The contact rows mix (A' = A T^T): each wheel's
+    displacement is a sum and a difference. Every vehicle array goes into the kernel in the new
+    coordinates (M' = T M T^T, g' = T g, u' = T u, ...), and the vehicle states it records come
+    back with u = T^T u'. The check is to :data:`MIRROR_TOLERANCE` of each matrix's largest entry.
+    """
+    B = M.shape[0]
+    P = np.zeros((7, 7))
+    P[np.arange(7), MIRROR_DOFS] = MIRROR_SIGNS
+    wheels = list(MIRROR_WHEELS)
+
+    def same(X, Y):
+        X, Y = X.reshape(B, -1), Y.reshape(B, -1)
+        scale = np.maximum(np.abs(X).max(axis=1, initial=0.0), np.finfo(float).tiny)
+        return np.abs(X - Y).max(axis=1, initial=0.0) <= MIRROR_TOLERANCE * scale
+
+    mirror = (same(P @ M @ P, M) & same(P @ C @ P, C) & same(P @ K @ P, K) & same(g @ P, g)
+              & same(pl @ P, pl) & same(A[:, wheels] @ P, A) & same(kt[:, wheels], kt) & same(ct[:, wheels], ct))
+    T = np.where(mirror[:, None, None], MIRROR_BASIS, np.eye(7))
+    return T, mirror
+
+
 def _add_to_diagonals(A: np.ndarray, c: float) -> None:
     """A[b] += c I for every matrix of the stack A (B, n, n), in place."""
     r = np.arange(A.shape[-1])
@@ -854,7 +910,7 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int) -> Kernel:
     def kernel(lo, hi, bridge, geometry, vehicles, state0, sensors, control, products, quasi, outputs):
         omega, zeta, cb = bridge
         Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
-        Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
+        Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct, mirror = vehicles
         xi0, xid0, u0, v0, F0init = state0
         Ps, is_acc = sensors
         out_every, n_int, accelerating, record_states = control
@@ -1025,13 +1081,35 @@ def _exact_kernel_with(nv_fixed: int, nc_fixed: int) -> Kernel:
                 # ---- vehicles: z* = Phi z + G0 f_n + G1 (g + pl a_x(t_{n+1})), f_n = g + pl a_x + A^T F_n,
                 #      as Phi z + (G0 + G1) g + (G0 A^T) F_n [+ G0 pl a_x(t_n) + G1 pl a_x(t_{n+1})];
                 #      with z_n = z*_{n-1} + W F_n: z*_n = (G0 + G1) g + Phi z*_{n-1} + (Phi W + G0 A^T) F_n
-                for r in range(n2):
-                    acc = Ggb[r]
-                    for c in range(n2):
-                        acc += Phib[r, c] * zs[c]
-                    for j in range(nc):
-                        acc += PWb[r, j] * F[j]
-                    z[r] = acc
+                if nv_fixed == 7 and mirror[b]:
+                    # a truck that is its own mirror image, in mirror_basis' coordinates: Phi is
+                    # block diagonal, the symmetric states (0-3, 7-10) apart from the antisymmetric
+                    # (4-6, 11-13): 8 x 8 + 6 x 6 products instead of 14 x 14
+                    for half in range(2):
+                        for i in range(4):
+                            r = 7 * half + i
+                            acc = Ggb[r]
+                            for c in range(4):
+                                acc += Phib[r, c] * zs[c] + Phib[r, 7 + c] * zs[7 + c]
+                            for j in range(nc):
+                                acc += PWb[r, j] * F[j]
+                            z[r] = acc
+                        for i in range(3):
+                            r = 7 * half + 4 + i
+                            acc = Ggb[r]
+                            for c in range(3):
+                                acc += Phib[r, 4 + c] * zs[4 + c] + Phib[r, 11 + c] * zs[11 + c]
+                            for j in range(nc):
+                                acc += PWb[r, j] * F[j]
+                            z[r] = acc
+                else:
+                    for r in range(n2):
+                        acc = Ggb[r]
+                        for c in range(n2):
+                            acc += Phib[r, c] * zs[c]
+                        for j in range(nc):
+                            acc += PWb[r, j] * F[j]
+                        z[r] = acc
                 zs, z = z, zs
                 if accelerating:
                     for r in range(nv):
@@ -1193,7 +1271,7 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
 
         bridge   = (omega, zeta, cb)
         geometry = (Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd)
-        vehicles = (Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct)
+        vehicles = (Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct, mirror)
         state0   = (xi0, xid0, u0, v0, F0init)
         sensors  = (Ps, is_acc)
         control  = (out_every, n_int, accelerating, record_states)
@@ -1207,7 +1285,9 @@ def exact_kernel(bridge, geometry, vehicles, state0, sensors, control, products,
     (G, n_int+1, nc, m); Vc, rc, rdc (G, n_int+1, nc); gidx (B,); Phi (B, 2nv, 2nv); G0, G1
     (B, 2nv, nv); W = G1 A^T, PW = Phi W + G0 A^T (B, 2nv, nc); Gg = (G0 + G1) g (B, 2nv); Zu, Zv =
     A W[:nv], A W[nv:] (B, nc, nc); Minv, C, K (B, nv, nv); g, pl (B, nv); axd (G, n_int+1, nv)
-    and ``accelerating`` (bool: any pl axd nonzero); A (B, nc, nv); kt, ct (B, nc); initial
+    and ``accelerating`` (bool: any pl axd nonzero); A (B, nc, nv); kt, ct (B, nc); mirror (B,)
+    bool: the member's vehicle arrays are in :func:`mirror_basis`' coordinates, where its ``Phi``
+    is block diagonal (the (7, 4) version then skips the zero blocks; the others ignore it); initial
     state xi0, xid0 (B, m), u0, v0 (B, nv), F0init (B, nc); Ps (S, m), is_acc (S,).
     With ``pre`` the modal sums of the condensation, which depend on the geometry and the
     bridge only, come precomputed per geometry and step (:func:`contact_products`): E1 = N B1 N^T,

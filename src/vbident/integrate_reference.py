@@ -279,7 +279,7 @@ def exact_reference(bridge, geometry, vehicles, state0, sensors, control, produc
     """
     omega, zeta, cb = bridge
     Nc, dNc, Vc, rc, rdc, gidx, ev_step, ev_kx, ev_kv, axd = geometry
-    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles
+    Phi, G0, G1, W, PW, Gg, Zu, Zv, Minv, C, K, g, pl, A, kt, ct = vehicles[:16]
     xi0, xid0, u0, v0, F0init = state0
     Ps, is_acc = sensors
     out_every, n_int, accelerating, record_states = control

@@ -415,12 +415,26 @@ class Crossing:
             Fd0 = np.where(F0 > 0, -veh.k * (-V0 * np.einsum("bjm,bm->bj", dN0, xi0) - rd0), 0.0)
             pd0 = -np.einsum("bjm,bj->bm", dN0, V0 * F0) - np.einsum("bjm,bj->bm", N0, Fd0)
             q0, qd0 = xi0 - cb[8] * p0, xid0 - cb[8] * pd0
-            Phi, G0, G1 = integrate.vehicle_foh_matrices(veh.M, veh.C, veh.K, h)
-            W = np.einsum("brv,bjv->brj", G1, veh.A)
-            PW = Phi @ W + np.einsum("brv,bjv->brj", G0, veh.A)
-            Gg = np.einsum("brv,bv->br", G0 + G1, veh.gravity)
-            Zu = np.einsum("bjv,bvl->bjl", veh.A, W[:, :nv])
-            Zv = np.einsum("bjv,bvl->bjl", veh.A, W[:, nv:])
+            sizes = integrate.fixed_sizes(nv, veh.k.shape[1])
+            # a truck that is its own mirror image runs in the coordinates where its propagator is
+            # block diagonal (integrate.mirror_basis); the others, and every other size, as they are
+            mirror = np.zeros(B_, dtype=np.bool_)
+            M_, C_, K_, g_, pl_, A_, Minv_, u0_ = veh.M, veh.C, veh.K, veh.gravity, veh.pitch_load, veh.A, Minv, u0
+            if sizes == (7, 4):
+                T, mirror = integrate.mirror_basis(veh.M, veh.C, veh.K, veh.gravity, veh.pitch_load, veh.A,
+                                                   veh.k, veh.c)
+                if mirror.any():
+                    def congruent(X):
+                        return T @ X @ T.transpose(0, 2, 1)
+                    M_, C_, K_, Minv_ = congruent(veh.M), congruent(veh.C), congruent(veh.K), congruent(Minv)
+                    g_, pl_, u0_ = (np.einsum("bwv,bv->bw", T, x) for x in (veh.gravity, veh.pitch_load, u0))
+                    A_ = veh.A @ T.transpose(0, 2, 1)
+            Phi, G0, G1 = integrate.vehicle_foh_matrices(M_, C_, K_, h)
+            W = np.einsum("brv,bjv->brj", G1, A_)
+            PW = Phi @ W + np.einsum("brv,bjv->brj", G0, A_)
+            Gg = np.einsum("brv,bv->br", G0 + G1, g_)
+            Zu = np.einsum("bjv,bvl->bjl", A_, W[:, :nv])
+            Zv = np.einsum("bjv,bvl->bjl", A_, W[:, nv:])
             accelerating = bool(np.any(veh.pitch_load != 0) and np.any(axd != 0))
             ev_step, ev_kx, ev_kv = self._kinks(geo, h, cb[8])
             pre = integrate.precomputes(B_, geo.N.shape[0], nv, veh.k.shape[1])
@@ -431,14 +445,17 @@ class Crossing:
             integrate.exact_kernel(
                 (self.omega, self.zeta, cb),
                 (geo.N, geo.dN, c(geo.V), geo.r, geo.rdot, gidx, ev_step, ev_kx, ev_kv, axd),
-                (Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv), c(veh.C), c(veh.K),
-                 c(veh.gravity), c(veh.pitch_load), c(veh.A), c(veh.k), c(veh.c)),
-                (c(q0), c(qd0), c(u0), v0, c(F0)),
+                (Phi, G0, G1, c(W), c(PW), c(Gg), c(Zu), c(Zv), c(Minv_), c(C_), c(K_),
+                 c(g_), c(pl_), c(A_), c(veh.k), c(veh.c), mirror),
+                (c(q0), c(qd0), c(u0_), v0, c(F0)),
                 (Ps, is_acc),
                 (substeps, n_int, accelerating, record_states),
                 (pre, E1, E2, E3, split),
-                *integrate.fixed_sizes(nv, veh.k.shape[1]),
+                *sizes,
                 (resp, forces, ust, ast))
+            if record_states and mirror.any():          # back to the vehicle's own DOFs: u = T^T u'
+                ust = np.einsum("bwv,bwt->bvt", T, ust)
+                ast = np.einsum("bwv,bwt->bvt", T, ast)
         elif self.integrator == "newmark":
             Sinv = np.linalg.inv(veh.M + integrate.GAMMA * h * veh.C + integrate.BETA * h * h * veh.K)
             Z = np.einsum("bjv,bvw,blw->bjl", veh.A, Sinv, veh.A)
