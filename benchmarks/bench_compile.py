@@ -35,7 +35,9 @@ def main() -> None:
     jobs = [int(j) for j in sys.argv[sys.argv.index("--jobs") + 1].split(",")] if "--jobs" in sys.argv else [1, 2]
     kernels = sys.argv[sys.argv.index("--kernels") + 1] if "--kernels" in sys.argv else None
     rows = {j: run(j, kernels) for j in jobs}
-    names = list(next(iter(rows.values()))[1])
+    from vbident.precompile import KERNELS
+
+    names = [k for k in KERNELS if k in next(iter(rows.values()))[1]]
     print(f"# vbident compile from an empty cache, {os.cpu_count()} cores ({Path(sys.executable).name})")
     print("| processes at once | " + " | ".join(names) + " | sum of the kernels | wall time of the command |")
     print("|---|" + "---|" * (len(names) + 2))
