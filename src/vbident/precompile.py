@@ -30,7 +30,7 @@ class KernelInfo:
     """One compiled simulation kernel: its name in ``vbident compile``, its integrator, which runs
     use it, how to get its numba dispatcher without compiling it, and a small crossing whose
     simulation calls it. ``seconds`` is the compile measured on the development machine (2
-    cores), for the order: the longest start first."""
+    cores, one at a time), for the order: the longest start first."""
 
     name: str
     integrator: str
@@ -110,16 +110,18 @@ def _rk4():
 
 
 KERNELS: dict[str, KernelInfo] = {k.name: k for k in (
-    KernelInfo("truck", "exact", "the paper's two-axle 3D truck", _exact(7, 4), _run_truck, 50.0),
-    KernelInfo("general", "exact", "every other vehicle and several vehicles at once", _exact(0, 0), _run_general, 60.0),
+    KernelInfo("truck", "exact", "the paper's two-axle 3D truck", _exact(7, 4), _run_truck, 41.0),
+    KernelInfo("general", "exact", "every other vehicle and several vehicles at once", _exact(0, 0), _run_general, 48.0),
     KernelInfo("sdof-lanes", "exact", "an SDOF on at most 32 dynamic modes (batches in vector lanes)", _lanes,
-               _run_sdof_lanes, 47.0),
-    KernelInfo("sdof", "exact", "an SDOF on more modes, or with its speed identified", _exact(1, 1), _run_sdof, 15.0),
+               _run_sdof_lanes, 37.0),
+    KernelInfo("sdof", "exact", "an SDOF on more modes, or with its speed identified", _exact(1, 1), _run_sdof, 11.0),
     KernelInfo("newmark", "newmark", "integrator = \"newmark\"", _newmark, lambda: _simulate([_sdof()], integrator="newmark"),
-               20.0),
-    KernelInfo("rk4", "rk4", "integrator = \"rk4\"", _rk4, lambda: _simulate([_sdof()], integrator="rk4"), 20.0),
+               15.0),
+    KernelInfo("rk4", "rk4", "integrator = \"rk4\"", _rk4, lambda: _simulate([_sdof()], integrator="rk4"), 25.0),
 )}
-"""Every simulation kernel, by name, the longest compile first."""
+"""Every simulation kernel, by name, in the order `vbident compile` lists them (each one's
+``seconds``, measured one at a time on the development machine with benchmarks/bench_compile.py,
+orders the compiles: the longest first)."""
 
 DEFAULT = ("truck", "general", "sdof-lanes", "sdof")
 """What ``vbident compile`` compiles without ``--kernels``: the default (exact) integrator's kernels."""
