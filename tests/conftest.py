@@ -13,6 +13,23 @@ if "matplotlib" in sys.modules:                 # imported already (a plugin): s
 import pytest  # noqa: E402
 
 
+def pytest_configure(config):
+    """Before any test (in the controlling process, not in each xdist worker): compile the
+    simulation kernels that are not in numba's cache yet, two at a time in processes of their own
+    (``vbident.precompile``, what ``vbident compile`` does). A fresh clone otherwise compiles them
+    inside the tests, one by one as the tests reach them and at times the same kernel in both
+    workers at once; a checkout whose kernels are cached only checks them (well under a second)."""
+    if hasattr(config, "workerinput"):
+        return
+    from vbident import precompile
+
+    missing = [k for k, cached in precompile.status(precompile.KERNELS).items() if not cached]
+    if missing:
+        sys.stderr.write(f"compiling the {', '.join(missing)} simulation kernels before the tests "
+                         "(once per checkout and CPU model)\n")
+        precompile.compile_kernels(missing)
+
+
 @pytest.fixture(autouse=True)
 def _no_compile_notice_left_behind():
     """A command line run in-process (typer's CliRunner) sets the simulator's compile notice
