@@ -23,11 +23,10 @@ def pytest_configure(config):
         return
     from vbident import precompile
 
-    missing = [k for k, cached in precompile.status(precompile.KERNELS).items() if not cached]
-    if missing:
+    def starting(missing, _):
         sys.stderr.write(f"compiling the {', '.join(missing)} simulation kernels before the tests "
                          "(once per checkout and CPU model)\n")
-        precompile.compile_kernels(missing)
+    precompile.compile_kernels(precompile.KERNELS, starting=starting)
 
 
 @pytest.fixture(autouse=True)

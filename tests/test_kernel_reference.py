@@ -184,8 +184,6 @@ def test_exact_braking_truck_on_a_plate_deck_and_rough_road(calls, tmp_path, mon
 # ============================================================================ mirror-symmetric trucks
 def _truck_arrays(crossing, values, names):
     """The stacked vehicle arrays of a batch, as the exact kernel's dispatch sees them."""
-    from vbident.interaction import stack_vehicles
-    del stack_vehicles
     seen = {}
     real = integrate.mirror_basis
 

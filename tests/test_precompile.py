@@ -22,7 +22,8 @@ class _Recorded:
     """Each kernel call's numba dispatcher and its arguments' numba types; the kernel itself does
     not run (nothing is compiled), its outputs stay as the simulator allocated them."""
 
-    def __init__(self, monkeypatch):
+    def __init__(self, monkeypatch, dispatchers):
+        self.dispatchers = dispatchers              # each kernel's dispatcher, taken before the patch
         self.calls = []
         calls = self.calls
 
@@ -37,7 +38,6 @@ class _Recorded:
                 calls.append((real, tuple(numba.typeof(a) for a in args)))
 
             monkeypatch.setattr(integrate, name, call)
-        self.dispatchers = {}
 
     def of(self, run):
         """The (dispatcher, types) of every kernel call ``run`` makes."""
@@ -48,10 +48,7 @@ class _Recorded:
 
 @pytest.fixture
 def recorded(monkeypatch):
-    expected = {k: info.dispatcher() for k, info in precompile.KERNELS.items()}   # before the patch
-    rec = _Recorded(monkeypatch)
-    rec.dispatchers = expected
-    return rec
+    return _Recorded(monkeypatch, {k: info.dispatcher() for k, info in precompile.KERNELS.items()})
 
 
 def _truck_batch():

@@ -591,14 +591,14 @@ def compile_kernels(
             typer.echo(f"not compiled: {', '.join(missing)} (run: vbident compile --kernels {','.join(missing)})", err=True)
             raise typer.Exit(1)
         return
-    todo = [k for k, cached in precompile.status(chosen).items() if not cached]
-    if todo:
-        procs = min(len(todo), jobs or precompile.cores())
+
+    def starting(todo: list[str], procs: int) -> None:
         typer.echo(f"compiling {len(todo)} of {len(chosen)} kernels, {procs} at a time (about 15 s for the sdof "
                    f"kernel, up to a minute for each other)", err=True)
     t0 = time.perf_counter()
     outcomes = precompile.compile_kernels(
-        chosen, jobs, progress=lambda o: line(o.name, f"compiled in {o.seconds:.1f} s" if o.compiled else "cached"))
+        chosen, jobs, progress=lambda o: line(o.name, f"compiled in {o.seconds:.1f} s" if o.compiled else "cached"),
+        starting=starting)
     made = sum(o.compiled for o in outcomes)
     typer.echo(f"{made} compiled, {len(outcomes) - made} cached already, in {time.perf_counter() - t0:.1f} s")
 

@@ -694,8 +694,8 @@ def mirror_basis(M, C, K, g, pl, A, kt, ct):
     M, C and K, so in T's coordinates (bounce, pitch, the axles' wheel sums | roll, the axles'
     wheel differences) the equations of motion fall apart into a symmetric and an antisymmetric
     system, and so does the vehicle's exact propagator Phi: the kernel then multiplies its
-    8 x 8 and 6 x 6 blocks and skips the two zero blocks (a quarter of the step's arithmetic for
-    the paper's truck on 10 dynamic modes). The contact rows mix (A' = A T^T): each wheel's
+    8 x 8 and 6 x 6 blocks and skips the two zero blocks (100 products of 196 per step; the call
+    measured 1.2 times faster, docs/performance.md). The contact rows mix (A' = A T^T): each wheel's
     displacement is a sum and a difference. Every vehicle array goes into the kernel in the new
     coordinates (M' = T M T^T, g' = T g, u' = T u, ...), and the vehicle states it records come
     back with u = T^T u'. The check is to :data:`MIRROR_TOLERANCE` of each matrix's largest entry.
@@ -714,6 +714,23 @@ def mirror_basis(M, C, K, g, pl, A, kt, ct):
               & same(pl @ P, pl) & same(A[:, wheels] @ P, A) & same(kt[:, wheels], kt) & same(ct[:, wheels], ct))
     T = np.where(mirror[:, None, None], MIRROR_BASIS, np.eye(7))
     return T, mirror
+
+
+def in_mirror_coordinates(sizes, M, C, K, Minv, g, pl, A, u0, kt, ct):
+    """The exact kernel's vehicle arrays of a call with these (DOFs, wheels) ``sizes``, each
+    member of a (7, 4) call that is its own mirror image in :func:`mirror_basis`' coordinates:
+    returns ``mirror`` (B,) bool, T (B, 7, 7) or None when no member is, and (M, C, K, Minv, g,
+    pl, A, u0) in those coordinates (M' = T M T^T, g' = T g, A' = A T^T, u0' = T u0; the
+    arrays themselves when T is None). The tyres (kt, ct) are per wheel and stay as they are."""
+    arrays = (M, C, K, Minv, g, pl, A, u0)
+    if tuple(sizes) != (7, 4):
+        return np.zeros(M.shape[0], dtype=np.bool_), None, arrays
+    T, mirror = mirror_basis(M, C, K, g, pl, A, kt, ct)
+    if not mirror.any():
+        return mirror, None, arrays
+    Tt = T.transpose(0, 2, 1)
+    g_, pl_, u0_ = (np.einsum("bwv,bv->bw", T, x) for x in (g, pl, u0))
+    return mirror, T, (T @ M @ Tt, T @ C @ Tt, T @ K @ Tt, T @ Minv @ Tt, g_, pl_, A @ Tt, u0_)
 
 
 def _add_to_diagonals(A: np.ndarray, c: float) -> None:

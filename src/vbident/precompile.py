@@ -225,11 +225,13 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-def compile_kernels(kernels, jobs: int = 0, progress: Callable[[Compiled], None] | None = None) -> list[Compiled]:
+def compile_kernels(kernels, jobs: int = 0, progress: Callable[[Compiled], None] | None = None,
+                    starting: Callable[[list[str], int], None] | None = None) -> list[Compiled]:
     """Compile the named kernels that are not cached, each in a fresh process (``spawn``), ``jobs``
-    at a time (0: one per core; each compile runs on one core), the longest first; ``progress``
-    is called with each outcome as it ends. Kernels already cached are reported as such without a
-    process. Returns the outcomes in :data:`KERNELS`' order. A process's error is raised here."""
+    at a time (0: one per core; each compile runs on one core), the longest first; ``starting``
+    is called with the names to compile and the processes at once before (only when there are
+    some), ``progress`` with each outcome as it ends. Kernels already cached are reported as such
+    without a process. Returns the outcomes in :data:`KERNELS`' order. A process's error is raised here."""
     kernels = [k for k in KERNELS if k in set(kernels)]
     if jobs < 0:
         raise InputError(f"--jobs: {jobs} is not allowed (>= 0; 0: one per core)")
@@ -240,6 +242,8 @@ def compile_kernels(kernels, jobs: int = 0, progress: Callable[[Compiled], None]
     todo = sorted((k for k in kernels if k not in done), key=lambda k: -KERNELS[k].seconds)
     if todo:
         workers = min(len(todo), jobs or cores())
+        if starting is not None:
+            starting(todo, workers)
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = [pool.submit(compile_one, k) for k in todo]
             for future in as_completed(futures):

@@ -418,17 +418,8 @@ class Crossing:
             sizes = integrate.fixed_sizes(nv, veh.k.shape[1])
             # a truck that is its own mirror image runs in the coordinates where its propagator is
             # block diagonal (integrate.mirror_basis); the others, and every other size, as they are
-            mirror = np.zeros(B_, dtype=np.bool_)
-            M_, C_, K_, g_, pl_, A_, Minv_, u0_ = veh.M, veh.C, veh.K, veh.gravity, veh.pitch_load, veh.A, Minv, u0
-            if sizes == (7, 4):
-                T, mirror = integrate.mirror_basis(veh.M, veh.C, veh.K, veh.gravity, veh.pitch_load, veh.A,
-                                                   veh.k, veh.c)
-                if mirror.any():
-                    def congruent(X):
-                        return T @ X @ T.transpose(0, 2, 1)
-                    M_, C_, K_, Minv_ = congruent(veh.M), congruent(veh.C), congruent(veh.K), congruent(Minv)
-                    g_, pl_, u0_ = (np.einsum("bwv,bv->bw", T, x) for x in (veh.gravity, veh.pitch_load, u0))
-                    A_ = veh.A @ T.transpose(0, 2, 1)
+            mirror, T, (M_, C_, K_, Minv_, g_, pl_, A_, u0_) = integrate.in_mirror_coordinates(
+                sizes, veh.M, veh.C, veh.K, Minv, veh.gravity, veh.pitch_load, veh.A, u0, veh.k, veh.c)
             Phi, G0, G1 = integrate.vehicle_foh_matrices(M_, C_, K_, h)
             W = np.einsum("brv,bjv->brj", G1, A_)
             PW = Phi @ W + np.einsum("brv,bjv->brj", G0, A_)
@@ -453,7 +444,7 @@ class Crossing:
                 (pre, E1, E2, E3, split),
                 *sizes,
                 (resp, forces, ust, ast))
-            if record_states and mirror.any():          # back to the vehicle's own DOFs: u = T^T u'
+            if record_states and T is not None:        # back to the vehicle's own DOFs: u = T^T u'
                 ust = np.einsum("bwv,bwt->bvt", T, ust)
                 ast = np.einsum("bwv,bwt->bvt", T, ast)
         elif self.integrator == "newmark":

@@ -305,8 +305,9 @@ def monitor(events_dir: str | Path, scenario: str | Path, db: str | Path, *, sch
             return {"done": store.count("done"), "failed": store.count("failed"), "pending": 0}
         cluster = None
         if scheduler is None:
-            _compile_kernels(built, workers or os.cpu_count() or 1, compiling)
-            cluster = local_cluster(workers or os.cpu_count() or 1)
+            n_workers = workers or os.cpu_count() or 1
+            _compile_kernels(built, n_workers, compiling)
+            cluster = local_cluster(n_workers)
         client = Client(cluster if cluster is not None else scheduler)
         try:
             futures = {client.submit(process_event, path, scenario, pure=False, key=f"event-{eid}"): eid
